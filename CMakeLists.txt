@@ -1,0 +1,40 @@
+cmake_minimum_required(VERSION 3.20)
+project(rbd VERSION 0.1.0 LANGUAGES CXX)
+
+# ---------------------------------------------------------------------------
+# Options. The flight runtime needs nothing but a C++17 compiler; every other
+# part can be switched off so that `-DRBD_BUILD_HOST_TOOLS=OFF
+# -DRBD_BUILD_TESTS=OFF -DRBD_WITH_TORCH=OFF` builds the runtime alone.
+# ---------------------------------------------------------------------------
+option(RBD_BUILD_TESTS "Build the unit tests (GoogleTest, Eigen reference)" ON)
+option(RBD_BUILD_HOST_TOOLS "Build the host command-line tools (CLI11)" ON)
+option(RBD_WITH_TORCH "Build the LibTorch parts (trainer, exporter, benchmarks)" OFF)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+# Every executable lands in build/<preset>/bin so that `./rbd <tool>` finds it.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
+include(RbdFlightFlags)
+
+add_subdirectory(runtime)
+
+if(RBD_BUILD_HOST_TOOLS)
+  add_subdirectory(tools)
+endif()
+
+if(RBD_WITH_TORCH)
+  find_package(Torch REQUIRED)
+  message(STATUS "rbd: LibTorch ${Torch_VERSION} found")
+endif()
+
+if(RBD_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,41 @@
+find_package(GTest REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+include(GoogleTest)
+
+# Unit tests of the flight runtime against an independent double-precision
+# reference (Eigen). Label "unit"; long or benchmark tests get "long"/"bench"
+# and are left out of the default run (CMakePresets.json test presets).
+# Test executables live apart from the tools in bin/, so ./rbd <tool> finds tools only.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+
+function(rbd_unit_test name)
+  add_executable(${name} unit/${name}.cpp ${ARGN})
+  target_link_libraries(${name} PRIVATE rbd::runtime GTest::gtest_main Eigen3::Eigen)
+  target_compile_options(${name} PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra)
+  gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+endfunction()
+
+rbd_unit_test(detmath_test)
+rbd_unit_test(linalg_so3_test)
+rbd_unit_test(log_map_test)
+rbd_unit_test(dynamics_test)
+rbd_unit_test(determinism_test)
+
+# The flight library must reference no heap, exception or libm transcendental
+# symbol. The check runs on the real archive, and on a deliberately bad
+# archive that it must reject (so a broken check cannot pass silently).
+add_test(NAME runtime_symbols_no_heap_no_exceptions_no_libm
+  COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:rbd_runtime>
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
+add_library(rbd_symbol_check_bad STATIC EXCLUDE_FROM_ALL symbol_check/bad_symbols.cpp)
+add_test(NAME runtime_symbols_check_rejects_bad_library_build
+  COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target rbd_symbol_check_bad)
+set_tests_properties(runtime_symbols_check_rejects_bad_library_build PROPERTIES FIXTURES_SETUP bad_symbol_lib)
+add_test(NAME runtime_symbols_check_rejects_bad_library
+  COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:rbd_symbol_check_bad>
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
+set_tests_properties(runtime_symbols_check_rejects_bad_library PROPERTIES
+  WILL_FAIL TRUE FIXTURES_REQUIRED bad_symbol_lib)
+set_tests_properties(runtime_symbols_no_heap_no_exceptions_no_libm
+  runtime_symbols_check_rejects_bad_library_build runtime_symbols_check_rejects_bad_library
+  PROPERTIES LABELS unit)
