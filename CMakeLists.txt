@@ -26,6 +26,7 @@ include(RbdFlightFlags)
 add_subdirectory(runtime)
 
 if(RBD_BUILD_HOST_TOOLS)
+  add_subdirectory(host_trainer)
   add_subdirectory(tools)
 endif()
 

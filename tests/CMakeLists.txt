@@ -21,6 +21,15 @@ rbd_unit_test(log_map_test)
 rbd_unit_test(dynamics_test)
 rbd_unit_test(determinism_test)
 
+# Host-side code (exceptions allowed; not flight code).
+if(RBD_BUILD_HOST_TOOLS)
+  function(rbd_host_test name)
+    rbd_unit_test(${name} ${ARGN})
+    target_link_libraries(${name} PRIVATE rbd::host_common)
+  endfunction()
+  rbd_host_test(host_io_test)
+endif()
+
 # The flight library must reference no heap, exception or libm transcendental
 # symbol. The check runs on the real archive, and on a deliberately bad
 # archive that it must reject (so a broken check cannot pass silently).

@@ -1,0 +1,3 @@
+# Host side: shared helpers and the dataset generator (Eigen, OpenCV); the
+# LibTorch trainer joins when RBD_WITH_TORCH is ON.
+add_subdirectory(common)
