@@ -1,3 +1,5 @@
 # Host side: shared helpers and the dataset generator (Eigen, OpenCV); the
 # LibTorch trainer joins when RBD_WITH_TORCH is ON.
 add_subdirectory(common)
+find_package(CLI11 CONFIG REQUIRED)
+add_subdirectory(datagen)

@@ -19,6 +19,9 @@ PACKAGES=(
   libgtest-dev        # unit tests
   libeigen3-dev       # double-precision reference math (tests, data generation)
   libcli11-dev        # command lines of the host tools
+  libopencv-dev       # image down-sampling and PNG output of the host tools
+  nlohmann-json3-dev  # meta.json and reports
+  python3-numpy       # the test that opens datasets with numpy, as users do
 )
 
 package_names() { printf '%s\n' "${PACKAGES[@]}"; }

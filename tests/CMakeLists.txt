@@ -28,6 +28,12 @@ if(RBD_BUILD_HOST_TOOLS)
     target_link_libraries(${name} PRIVATE rbd::host_common)
   endfunction()
   rbd_host_test(host_io_test)
+  rbd_host_test(datagen_test)
+  target_link_libraries(datagen_test PRIVATE rbd::datagen)
+  add_test(NAME datagen_cli
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/datagen/cli_test.sh $<TARGET_FILE:rbd-datagen>
+            ${CMAKE_CURRENT_SOURCE_DIR}/datagen/check_with_numpy.py)
+  set_tests_properties(datagen_cli PROPERTIES LABELS unit)
 endif()
 
 # The flight library must reference no heap, exception or libm transcendental
