@@ -27,6 +27,7 @@ add_subdirectory(runtime)
 
 if(RBD_BUILD_HOST_TOOLS)
   add_subdirectory(host_trainer)
+  add_subdirectory(exporter)
   add_subdirectory(tools)
 endif()
 

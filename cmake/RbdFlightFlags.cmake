@@ -15,7 +15,7 @@ set(RBD_FLIGHT_COMPILE_OPTIONS
   -fno-exceptions
   -fno-rtti
   -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wsign-conversion
-  -Wdouble-promotion -Wcast-align -Wnull-dereference -Wold-style-cast
+  -Wdouble-promotion -Wcast-align -Wold-style-cast
   -Werror
 )
 

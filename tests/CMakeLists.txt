@@ -30,6 +30,8 @@ if(RBD_BUILD_HOST_TOOLS)
   rbd_host_test(host_io_test)
   rbd_host_test(datagen_test)
   target_link_libraries(datagen_test PRIVATE rbd::datagen)
+  rbd_host_test(model_test)
+  target_link_libraries(model_test PRIVATE rbd::exporter_core)
   add_test(NAME datagen_cli
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/datagen/cli_test.sh $<TARGET_FILE:rbd-datagen>
             ${CMAKE_CURRENT_SOURCE_DIR}/datagen/check_with_numpy.py)

@@ -155,5 +155,62 @@ float acos(float x) noexcept {
   return kPiHi + (kPiLo - 2.0f * asin_kernel(sqrt(0.5f * (1.0f + x))));
 }
 
+float exp(float x) noexcept {
+  if (is_nan(x)) {
+    return x;
+  }
+  if (x > 88.72283f) {
+    return std::numeric_limits<float>::infinity();
+  }
+  if (x < -87.33654f) {
+    return 0.0f;
+  }
+  constexpr float kLog2e = 1.442695041e+00f;
+  constexpr float kLn2Hi = 6.93359375e-01f;      // 9 significant bits: k * kLn2Hi is exact
+  constexpr float kLn2Lo = -2.121944400e-04f;    // ln 2 - kLn2Hi
+  const float t = x * kLog2e;
+  const std::int32_t k = round_to_int(t);
+  const float kf = static_cast<float>(k);
+  const float r = (x - kf * kLn2Hi) - kf * kLn2Lo;  // |r| <= ~0.347
+  // exp(r) = sum r^n / n!, n <= 7, Horner from the highest term.
+  float p = 1.984126984e-04f;                 // 1/5040
+  p = p * r + 1.388888889e-03f;               // 1/720
+  p = p * r + 8.333333333e-03f;               // 1/120
+  p = p * r + 4.166666667e-02f;               // 1/24
+  p = p * r + 1.666666667e-01f;               // 1/6
+  p = p * r + 0.5f;
+  p = p * r + 1.0f;
+  p = p * r + 1.0f;
+  // 2^k for k in [-126, 128]: k = 128 only for x just below the overflow bound.
+  const std::int32_t k_bounded = k > 127 ? 127 : k;
+  const std::uint32_t bits = static_cast<std::uint32_t>(k_bounded + 127) << 23;
+  float scale = 0.0f;
+  std::memcpy(&scale, &bits, sizeof scale);
+  p = p * scale;
+  return k > 127 ? p * 2.0f : p;
+}
+
+std::int32_t round_to_int(float x) noexcept {
+  if (is_nan(x)) {
+    return 0;
+  }
+  if (x >= 2147483520.0f) {
+    return INT32_MAX;
+  }
+  if (x <= -2147483648.0f) {
+    return INT32_MIN;
+  }
+  // Truncation toward zero, then the half-way correction.
+  const std::int32_t t = static_cast<std::int32_t>(x);
+  const float frac = x - static_cast<float>(t);  // exact for |x| < 2^24; 0 above (x is an integer)
+  if (frac >= 0.5f) {
+    return t + 1;
+  }
+  if (frac <= -0.5f) {
+    return t - 1;
+  }
+  return t;
+}
+
 }  // namespace detmath
 }  // namespace rbd

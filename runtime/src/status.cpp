@@ -20,6 +20,34 @@ const char* status_name(Status status) noexcept {
       return "buffer_too_small";
     case Status::kNonPositiveTimeStep:
       return "non_positive_time_step";
+    case Status::kModelBufferInvalid:
+      return "model_buffer_invalid";
+    case Status::kModelIdentifier:
+      return "model_identifier";
+    case Status::kModelMalformed:
+      return "model_malformed";
+    case Status::kModelVersion:
+      return "model_version";
+    case Status::kModelShapes:
+      return "model_shapes";
+    case Status::kModelParameters:
+      return "model_parameters";
+    case Status::kModelQuantisation:
+      return "model_quantisation";
+    case Status::kModelInertia:
+      return "model_inertia";
+    case Status::kModelIntegrator:
+      return "model_integrator";
+    case Status::kModelLimits:
+      return "model_limits";
+    case Status::kArenaTooSmall:
+      return "arena_too_small";
+    case Status::kNoDecoder:
+      return "no_decoder";
+    case Status::kImageMismatch:
+      return "image_mismatch";
+    case Status::kNotInitialised:
+      return "not_initialised";
   }
   return "unknown_status";
 }

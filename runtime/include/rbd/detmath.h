@@ -8,6 +8,8 @@
 // measured in tests/unit/detmath_test.cpp and stated in docs/numerics.md.
 #pragma once
 
+#include <cstdint>
+
 namespace rbd {
 namespace detmath {
 
@@ -26,6 +28,15 @@ float atan2(float y, float x) noexcept;
 // Computed as pi/2 - asin(x) on [-1/2, 1/2] and from the half-angle
 // 2 asin(sqrt((1 -+ x)/2)) nearer +-1, where the argument is exact.
 float acos(float x) noexcept;
+
+// exp(x). Range reduction x = k ln2 + r (ln2 split so k ln2_hi is exact),
+// degree-7 Taylor polynomial on |r| <= ln2/2 (truncation 6e-9 relative),
+// scaling by 2^k through the exponent bits. 0 below -87.3 (no subnormal
+// results), +Inf above 88.72, NaN for NaN.
+float exp(float x) noexcept;
+
+// Nearest integer, ties away from zero, for |x| < 2^31 (saturates beyond).
+std::int32_t round_to_int(float x) noexcept;
 
 // True when x is neither NaN nor +-Inf.
 bool is_finite(float x) noexcept;

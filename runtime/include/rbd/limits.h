@@ -11,4 +11,21 @@ inline constexpr std::uint32_t kMaxSubsteps = 1024;
 // Most output steps of one rollout call.
 inline constexpr std::uint32_t kMaxRolloutSteps = 1u << 20;
 
+// Model files (checked by load_model before any use).
+inline constexpr std::uint32_t kModelFormatVersion = 1;
+inline constexpr std::uint32_t kMaxLayers = 64;             // per network
+inline constexpr std::uint32_t kMaxChannels = 1024;
+inline constexpr std::uint32_t kMaxSpatial = 1024;          // tensor height or width
+inline constexpr std::uint32_t kMaxKernel = 11;
+inline constexpr std::uint32_t kMaxUpsample = 8;
+inline constexpr std::uint32_t kMaxTensorElements = 1u << 22;
+// Int8 accumulators are int32: fan_in * 127 * 255 + |bias| must stay below
+// 2^31, so fan-in is at most 65535 (and the verifier checks the bias).
+inline constexpr std::uint32_t kMaxFanIn = 65535;
+inline constexpr std::uint32_t kMaxImageSide = 1024;
+inline constexpr std::uint32_t kMaxImageChannels = 4;
+// FlatBuffers verifier limits: nesting depth and number of tables.
+inline constexpr std::uint32_t kMaxFlatbufferDepth = 16;
+inline constexpr std::uint32_t kMaxFlatbufferTables = 4096;
+
 }  // namespace rbd

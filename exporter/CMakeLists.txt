@@ -1,0 +1,8 @@
+# Exporter: float networks -> .rbdm (BatchNorm folding, calibration in the
+# flight runtime's own float kernels, int8 quantisation, FlatBuffer writer).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+add_library(rbd_exporter_core STATIC model_builder.cpp)
+add_library(rbd::exporter_core ALIAS rbd_exporter_core)
+target_include_directories(rbd_exporter_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(rbd_exporter_core PUBLIC rbd::runtime rbd::schema Eigen3::Eigen)
+target_compile_options(rbd_exporter_core PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra -Werror)

@@ -1,0 +1,24 @@
+// Layer-level execution of a loaded model's networks, for tools that need
+// the intermediate tensors (calibration in the exporter, inspection). The
+// Predictor (rbd/predictor.h) is the interface for applications.
+#pragma once
+
+#include <cstdint>
+
+#include "rbd/model.h"
+
+namespace rbd {
+
+enum class NetworkId : std::uint8_t { kEncoder = 0, kDecoder = 1 };
+
+// Called after every layer with its output tensor (float* or int8_t*,
+// per the model's number type) and element count.
+using LayerObserver = void (*)(void* context, std::uint32_t layer, const void* output, std::uint32_t elements);
+
+// Runs one network. The input tensor (CHW, the model's element type) must be
+// in buffers[0]; buffers[b] must hold plan.buffer_elements[b] elements.
+// *output points at the result (in one of the two buffers).
+Status run_network(const Model& model, NetworkId network, void* const buffers[2], const void** output,
+                   LayerObserver observer = nullptr, void* context = nullptr) noexcept;
+
+}  // namespace rbd

@@ -1,0 +1,69 @@
+// The flight predictor: two camera frames -> attitude, body rate and body
+// angular momentum -> deterministic prediction of the motion (and, with a
+// decoder, of the images).
+//
+//   alignas(4) static std::uint8_t arena[32 * 1024];
+//   rbd::Predictor predictor;
+//   predictor.init(model, arena, sizeof arena);          // kArenaTooSmall if short
+//   rbd::EstimatedState s;
+//   predictor.estimate_state(frame0, frame1, image_bytes, &s);
+//   rbd::RigidBodyState future[30];
+//   predictor.rollout(s.state(), 30, future, 30);
+//
+// No heap, no exceptions; every call returns a Status. All working memory is
+// the caller's arena (rbd::required_arena_bytes(model) bytes).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "rbd/dynamics.h"
+#include "rbd/model.h"
+
+namespace rbd {
+
+struct EstimatedState {
+  Mat3 inertial_R_body;  // attitude at frame t (latent body frame -> camera/inertial frame)
+  Quat inertial_q_body;  // the same, Shepperd's method, w >= 0
+  Vec3 omega_body;       // body angular velocity from frames t and t+1
+  Vec3 pi_body;          // J omega_body
+  RigidBodyState state() const noexcept { return {inertial_q_body, pi_body}; }
+};
+
+class Predictor {
+ public:
+  // `model` must outlive the predictor; `arena` must be 4-byte aligned.
+  Status init(const Model& model, void* arena, std::size_t arena_bytes) noexcept;
+
+  // Image (H x W x C uint8, row-major, RGB) -> the encoder's 6 numbers and
+  // the rotation they define (S^2 x S^2 Gram-Schmidt). kImageMismatch for a
+  // wrong byte count; kZeroNorm / kParallelVectors for a degenerate output.
+  Status encode(const std::uint8_t* image, std::size_t image_bytes, Mat3* inertial_R_body,
+                float latent[6] = nullptr) noexcept;
+
+  // Encodes both frames; omega_body = log(R_t^T R_{t+1}) / dt, pi = J omega.
+  // Identical frames give omega = 0 exactly.
+  Status estimate_state(const std::uint8_t* frame_t, const std::uint8_t* frame_t1, std::size_t image_bytes,
+                        EstimatedState* state) noexcept;
+
+  // RK4 with the model's J^-1, dt and sub-steps; out[i] is frame t + 1 + i.
+  Status rollout(const RigidBodyState& initial, std::uint32_t n_steps, RigidBodyState* out,
+                 std::uint32_t capacity) const noexcept;
+
+  // Rotation -> image (H x W x C uint8), pixels clamp(round(255 x), 0, 255).
+  // kNoDecoder if the model has none.
+  Status decode(const Mat3& inertial_R_body, std::uint8_t* image, std::size_t image_bytes) noexcept;
+
+  // Highest arena byte any call so far has used (at most required_arena_bytes()).
+  std::size_t arena_used_bytes() const noexcept { return used_; }
+
+ private:
+  Status run(std::uint32_t network, const void** output) noexcept;
+
+  const Model* model_ = nullptr;
+  std::uint8_t* arena_ = nullptr;
+  std::size_t second_buffer_offset_ = 0;
+  std::size_t used_ = 0;
+};
+
+}  // namespace rbd

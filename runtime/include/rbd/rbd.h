@@ -1,0 +1,61 @@
+/* rbd flight runtime: C interface over the C++ API (rbd/model.h,
+ * rbd/predictor.h), for C firmware. No heap; every call returns a status
+ * (0 = ok, otherwise the value of rbd::Status; rbd_status_name() names it).
+ *
+ *   static rbd_model model;  static rbd_predictor predictor;
+ *   static uint8_t arena[32768] __attribute__((aligned(4)));
+ *   if (rbd_model_load(&model, model_bytes, model_size) != 0) ...;
+ *   if (rbd_predictor_init(&predictor, &model, arena, sizeof arena) != 0) ...;
+ *   rbd_estimate e;  rbd_estimate_state(&predictor, frame0, frame1, image_bytes, &e);
+ *   rbd_state start = {{e.q[0], e.q[1], e.q[2], e.q[3]}, {e.pi[0], e.pi[1], e.pi[2]}};
+ *   rbd_state future[30];  rbd_rollout(&predictor, &start, 30, future, 30);
+ */
+#ifndef RBD_RBD_H
+#define RBD_RBD_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef int32_t rbd_status;
+
+/* Storage for a loaded model and a predictor; treat as opaque. */
+typedef struct {
+  uint64_t opaque[48];
+} rbd_model;
+typedef struct {
+  uint64_t opaque[8];
+} rbd_predictor;
+
+/* Attitude quaternion [w, x, y, z] (body -> inertial) and body angular momentum. */
+typedef struct {
+  float q[4];
+  float pi[3];
+} rbd_state;
+
+typedef struct {
+  float R[9];     /* inertial_R_body, row-major */
+  float q[4];     /* [w, x, y, z], w >= 0 */
+  float omega[3]; /* body angular velocity, rad/s */
+  float pi[3];    /* body angular momentum J omega */
+} rbd_estimate;
+
+/* `bytes` must be 4-byte aligned and outlive the model. */
+rbd_status rbd_model_load(rbd_model* model, const uint8_t* bytes, size_t size);
+size_t rbd_required_arena_bytes(const rbd_model* model);
+rbd_status rbd_predictor_init(rbd_predictor* predictor, const rbd_model* model, void* arena, size_t arena_bytes);
+rbd_status rbd_estimate_state(rbd_predictor* predictor, const uint8_t* frame_t, const uint8_t* frame_t1,
+                              size_t image_bytes, rbd_estimate* estimate);
+rbd_status rbd_rollout(const rbd_predictor* predictor, const rbd_state* initial, uint32_t n_steps, rbd_state* out,
+                       uint32_t capacity);
+rbd_status rbd_decode(rbd_predictor* predictor, const float R[9], uint8_t* image, size_t image_bytes);
+const char* rbd_status_name(rbd_status status);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* RBD_RBD_H */

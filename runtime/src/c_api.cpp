@@ -1,0 +1,136 @@
+#include "rbd/rbd.h"
+
+#include <new>
+
+#include "rbd/predictor.h"
+
+namespace {
+
+static_assert(sizeof(rbd::Model) <= sizeof(rbd_model), "rbd_model storage too small");
+static_assert(alignof(rbd::Model) <= alignof(rbd_model), "rbd_model storage under-aligned");
+static_assert(sizeof(rbd::Predictor) <= sizeof(rbd_predictor), "rbd_predictor storage too small");
+static_assert(alignof(rbd::Predictor) <= alignof(rbd_predictor), "rbd_predictor storage under-aligned");
+
+const rbd::Model* as_model(const rbd_model* m) { return std::launder(reinterpret_cast<const rbd::Model*>(m->opaque)); }
+rbd::Predictor* as_predictor(rbd_predictor* p) { return std::launder(reinterpret_cast<rbd::Predictor*>(p->opaque)); }
+const rbd::Predictor* as_predictor(const rbd_predictor* p) {
+  return std::launder(reinterpret_cast<const rbd::Predictor*>(p->opaque));
+}
+
+rbd_status code(rbd::Status s) { return static_cast<rbd_status>(s); }
+
+rbd::RigidBodyState from_c(const rbd_state& s) {
+  return {{s.q[0], s.q[1], s.q[2], s.q[3]}, {s.pi[0], s.pi[1], s.pi[2]}};
+}
+
+rbd_state to_c(const rbd::RigidBodyState& s) {
+  const rbd::Quat& q = s.inertial_q_body;
+  return {{q.w, q.x, q.y, q.z}, {s.pi_body.x, s.pi_body.y, s.pi_body.z}};
+}
+
+}  // namespace
+
+extern "C" {
+
+rbd_status rbd_model_load(rbd_model* model, const uint8_t* bytes, size_t size) {
+  if (model == nullptr) {
+    return code(rbd::Status::kInvalidArgument);
+  }
+  rbd::Model* m = new (model->opaque) rbd::Model{};  // placement new into caller storage, no heap
+  return code(rbd::load_model(bytes, size, m));
+}
+
+size_t rbd_required_arena_bytes(const rbd_model* model) {
+  return model == nullptr ? 0u : rbd::required_arena_bytes(*as_model(model));
+}
+
+rbd_status rbd_predictor_init(rbd_predictor* predictor, const rbd_model* model, void* arena, size_t arena_bytes) {
+  if (predictor == nullptr || model == nullptr) {
+    return code(rbd::Status::kInvalidArgument);
+  }
+  rbd::Predictor* p = new (predictor->opaque) rbd::Predictor{};
+  return code(p->init(*as_model(model), arena, arena_bytes));
+}
+
+rbd_status rbd_estimate_state(rbd_predictor* predictor, const uint8_t* frame_t, const uint8_t* frame_t1,
+                              size_t image_bytes, rbd_estimate* estimate) {
+  if (predictor == nullptr || estimate == nullptr) {
+    return code(rbd::Status::kInvalidArgument);
+  }
+  rbd::EstimatedState s{};
+  const rbd::Status st = as_predictor(predictor)->estimate_state(frame_t, frame_t1, image_bytes, &s);
+  if (!rbd::ok(st)) {
+    return code(st);
+  }
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      estimate->R[3 * r + c] = s.inertial_R_body.m[r][c];
+    }
+  }
+  const rbd::Quat& q = s.inertial_q_body;
+  const float qv[4] = {q.w, q.x, q.y, q.z};
+  const float w[3] = {s.omega_body.x, s.omega_body.y, s.omega_body.z};
+  const float pi[3] = {s.pi_body.x, s.pi_body.y, s.pi_body.z};
+  for (int i = 0; i < 4; ++i) {
+    estimate->q[i] = qv[i];
+  }
+  for (int i = 0; i < 3; ++i) {
+    estimate->omega[i] = w[i];
+    estimate->pi[i] = pi[i];
+  }
+  return code(rbd::Status::kOk);
+}
+
+rbd_status rbd_rollout(const rbd_predictor* predictor, const rbd_state* initial, uint32_t n_steps, rbd_state* out,
+                       uint32_t capacity) {
+  if (predictor == nullptr || initial == nullptr || out == nullptr) {
+    return code(rbd::Status::kInvalidArgument);
+  }
+  if (capacity < n_steps) {
+    return code(rbd::Status::kBufferTooSmall);
+  }
+  // Rolled out in chunks through a small stack buffer: continuing a rollout
+  // from its last state gives the same bits as one long call.
+  constexpr uint32_t kChunk = 16;
+  rbd::RigidBodyState chunk[kChunk];
+  rbd::RigidBodyState state = from_c(*initial);
+  uint32_t done = 0;
+  if (n_steps == 0u) {
+    return code(as_predictor(predictor)->rollout(state, 0u, chunk, kChunk));
+  }
+  while (done < n_steps) {
+    const uint32_t n = (n_steps - done) < kChunk ? (n_steps - done) : kChunk;
+    const rbd::Status st = as_predictor(predictor)->rollout(state, n, chunk, kChunk);
+    if (!rbd::ok(st)) {
+      return code(st);
+    }
+    for (uint32_t i = 0; i < n; ++i) {
+      out[done + i] = to_c(chunk[i]);
+    }
+    state = chunk[n - 1u];
+    done += n;
+  }
+  return code(rbd::Status::kOk);
+}
+
+rbd_status rbd_decode(rbd_predictor* predictor, const float R[9], uint8_t* image, size_t image_bytes) {
+  if (predictor == nullptr || R == nullptr) {
+    return code(rbd::Status::kInvalidArgument);
+  }
+  rbd::Mat3 m{};
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      m.m[r][c] = R[3 * r + c];
+    }
+  }
+  return code(as_predictor(predictor)->decode(m, image, image_bytes));
+}
+
+const char* rbd_status_name(rbd_status status) {
+  if (status < 0 || status > 255) {
+    return "unknown_status";
+  }
+  return rbd::status_name(static_cast<rbd::Status>(status));
+}
+
+}  // extern "C"

@@ -1,0 +1,78 @@
+// Reference kernels: the plainest correct loops, kept as the oracle that
+// every optimised kernel must match bit for bit. Tensors are CHW; shapes
+// are checked by the model verifier before any kernel runs, so these
+// functions do no checking of their own.
+#pragma once
+
+#include <cstdint>
+
+#include "../fb.h"
+
+namespace rbd {
+namespace kernels {
+
+struct Conv2dGeometry {
+  std::uint32_t in_channels, in_height, in_width;
+  std::uint32_t out_channels, out_height, out_width;
+  std::uint32_t kernel, stride, padding;
+};
+
+// ---- float32 ----
+// out[o][y][x] = b[o] + sum_{c,ky,kx} w[o][c][ky][kx] * in[c][y*s+ky-p][x*s+kx-p] (zero outside),
+// summed in the order c, ky, kx.
+void conv2d_f32(const Conv2dGeometry& g, const float* in, const float* w, const float* b, float* out) noexcept;
+// out[o] = b[o] + sum_i w[o][i] in[i], summed in the order i.
+void dense_f32(std::uint32_t n_in, std::uint32_t n_out, const float* in, const float* w, const float* b,
+               float* out) noexcept;
+void activation_f32(schema::ActivationKind kind, float alpha, std::uint32_t n, float* x) noexcept;
+
+// ---- int8 ----
+// Requantisation (the only rounding of the int8 path):
+//   clamp(zp_out + ((acc * multiplier + 2^(shift-1)) >> shift), -128, 127), in int64.
+std::int8_t requantize(std::int32_t acc, std::int32_t multiplier, std::uint32_t shift, std::int32_t zp_out) noexcept;
+void conv2d_i8(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
+               const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift, std::int32_t zp_out,
+               std::int8_t* out) noexcept;
+void dense_i8(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
+              const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift, std::int32_t zp_out,
+              std::int8_t* out) noexcept;
+// x[i] = table[x[i] + 128].
+void lookup_i8(std::uint32_t n, const std::int8_t* table, std::int8_t* x) noexcept;
+
+// ---- any element type ----
+template <typename T>
+void maxpool2d(std::uint32_t channels, std::uint32_t in_h, std::uint32_t in_w, std::uint32_t size, std::uint32_t stride,
+               std::uint32_t out_h, std::uint32_t out_w, const T* in, T* out) noexcept {
+  for (std::uint32_t c = 0; c < channels; ++c) {
+    for (std::uint32_t y = 0; y < out_h; ++y) {
+      for (std::uint32_t x = 0; x < out_w; ++x) {
+        const T* window = in + (c * in_h + y * stride) * in_w + x * stride;
+        T m = window[0];
+        for (std::uint32_t ky = 0; ky < size; ++ky) {
+          for (std::uint32_t kx = 0; kx < size; ++kx) {
+            const T v = window[ky * in_w + kx];
+            m = v > m ? v : m;
+          }
+        }
+        out[(c * out_h + y) * out_w + x] = m;
+      }
+    }
+  }
+}
+
+template <typename T>
+void upsample_nearest(std::uint32_t channels, std::uint32_t in_h, std::uint32_t in_w, std::uint32_t factor, const T* in,
+                      T* out) noexcept {
+  const std::uint32_t out_h = in_h * factor;
+  const std::uint32_t out_w = in_w * factor;
+  for (std::uint32_t c = 0; c < channels; ++c) {
+    for (std::uint32_t y = 0; y < out_h; ++y) {
+      for (std::uint32_t x = 0; x < out_w; ++x) {
+        out[(c * out_h + y) * out_w + x] = in[(c * in_h + y / factor) * in_w + x / factor];
+      }
+    }
+  }
+}
+
+}  // namespace kernels
+}  // namespace rbd

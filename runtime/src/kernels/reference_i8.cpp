@@ -1,0 +1,73 @@
+#include "reference.h"
+
+namespace rbd {
+namespace kernels {
+
+// Signed right shift must be arithmetic (floor division by 2^s); C++20
+// guarantees it and every supported compiler does it already.
+static_assert((-5 >> 1) == -3, "arithmetic right shift required");
+
+std::int8_t requantize(std::int32_t acc, std::int32_t multiplier, std::uint32_t shift, std::int32_t zp_out) noexcept {
+  const std::int64_t product = static_cast<std::int64_t>(acc) * static_cast<std::int64_t>(multiplier);
+  const std::int64_t rounded = (product + (static_cast<std::int64_t>(1) << (shift - 1u))) >> shift;
+  std::int64_t q = rounded + zp_out;
+  q = q < -128 ? -128 : q;
+  q = q > 127 ? 127 : q;
+  return static_cast<std::int8_t>(q);
+}
+
+void conv2d_i8(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
+               const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift, std::int32_t zp_out,
+               std::int8_t* out) noexcept {
+  const std::int32_t pad = static_cast<std::int32_t>(g.padding);
+  const std::int32_t in_h = static_cast<std::int32_t>(g.in_height);
+  const std::int32_t in_w = static_cast<std::int32_t>(g.in_width);
+  for (std::uint32_t o = 0; o < g.out_channels; ++o) {
+    for (std::uint32_t y = 0; y < g.out_height; ++y) {
+      for (std::uint32_t x = 0; x < g.out_width; ++x) {
+        std::int32_t acc = b[o];
+        for (std::uint32_t c = 0; c < g.in_channels; ++c) {
+          for (std::uint32_t ky = 0; ky < g.kernel; ++ky) {
+            const std::int32_t iy = static_cast<std::int32_t>(y * g.stride + ky) - pad;
+            if (iy < 0 || iy >= in_h) {
+              continue;  // zero padding: real 0 is (zp_in - zp_in) = 0
+            }
+            for (std::uint32_t kx = 0; kx < g.kernel; ++kx) {
+              const std::int32_t ix = static_cast<std::int32_t>(x * g.stride + kx) - pad;
+              if (ix < 0 || ix >= in_w) {
+                continue;
+              }
+              const std::int32_t v = in[(c * g.in_height + static_cast<std::uint32_t>(iy)) * g.in_width +
+                                        static_cast<std::uint32_t>(ix)];
+              acc += static_cast<std::int32_t>(w[((o * g.in_channels + c) * g.kernel + ky) * g.kernel + kx]) *
+                     (v - zp_in);
+            }
+          }
+        }
+        out[(o * g.out_height + y) * g.out_width + x] = requantize(acc, multiplier[o], shift[o], zp_out);
+      }
+    }
+  }
+}
+
+void dense_i8(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
+              const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift, std::int32_t zp_out,
+              std::int8_t* out) noexcept {
+  for (std::uint32_t o = 0; o < n_out; ++o) {
+    std::int32_t acc = b[o];
+    const std::int8_t* row = w + o * n_in;
+    for (std::uint32_t i = 0; i < n_in; ++i) {
+      acc += static_cast<std::int32_t>(row[i]) * (static_cast<std::int32_t>(in[i]) - zp_in);
+    }
+    out[o] = requantize(acc, multiplier[o], shift[o], zp_out);
+  }
+}
+
+void lookup_i8(std::uint32_t n, const std::int8_t* table, std::int8_t* x) noexcept {
+  for (std::uint32_t i = 0; i < n; ++i) {
+    x[i] = table[static_cast<std::int32_t>(x[i]) + 128];
+  }
+}
+
+}  // namespace kernels
+}  // namespace rbd

@@ -1,0 +1,396 @@
+#include "rbd/model.h"
+
+#include <cstdint>
+
+#include "fb.h"
+#include "rbd/detmath.h"
+#include "rbd/limits.h"
+
+namespace rbd {
+namespace {
+
+struct Checker {
+  ModelCheck* check;
+  std::int32_t network;
+  std::int32_t layer;
+
+  Status fail(Status status, const char* reason) const noexcept {
+    if (check != nullptr) {
+      *check = {status, network, layer, reason};
+    }
+    return status;
+  }
+};
+
+std::uint64_t elements(const schema::Shape& s) noexcept {
+  return static_cast<std::uint64_t>(s.channels()) * s.height() * s.width();
+}
+
+bool shape_within_limits(const schema::Shape& s) noexcept {
+  return s.channels() >= 1u && s.height() >= 1u && s.width() >= 1u && s.channels() <= kMaxChannels &&
+         s.height() <= kMaxSpatial && s.width() <= kMaxSpatial && elements(s) <= kMaxTensorElements;
+}
+
+bool same_shape(const schema::Shape& a, const schema::Shape& b) noexcept {
+  return a.channels() == b.channels() && a.height() == b.height() && a.width() == b.width();
+}
+
+bool valid_quant(const schema::Quant* q) noexcept {
+  return q != nullptr && detmath::is_finite(q->scale()) && q->scale() > 0.0f && q->zero_point() >= -128 &&
+         q->zero_point() <= 127;
+}
+
+template <typename V>
+bool has_length(const V* v, std::uint64_t n) noexcept {
+  return v != nullptr && static_cast<std::uint64_t>(v->size()) == n;
+}
+
+template <typename V>
+bool all_finite(const V* v) noexcept {
+  for (flatbuffers::uoffset_t i = 0; i < v->size(); ++i) {
+    if (!detmath::is_finite(v->Get(i))) {
+      return false;
+    }
+  }
+  return true;
+}
+
+// Int8 requantisation parameters and the accumulator bound of a linear
+// layer with `out` channels and `fan_in` terms per output.
+Status check_int8_linear(const Checker& c, std::uint32_t out, std::uint64_t fan_in, std::uint64_t weight_count,
+                         const flatbuffers::Vector<std::int8_t>* w, const flatbuffers::Vector<std::int32_t>* b,
+                         const flatbuffers::Vector<std::int32_t>* multiplier,
+                         const flatbuffers::Vector<std::uint8_t>* shift) noexcept {
+  if (!has_length(w, weight_count) || !has_length(b, out) || !has_length(multiplier, out) || !has_length(shift, out)) {
+    return c.fail(Status::kModelParameters, "int8 weights, bias, multiplier or shift missing or of the wrong length");
+  }
+  if (fan_in > kMaxFanIn) {
+    return c.fail(Status::kModelLimits, "fan-in above kMaxFanIn (int32 accumulator bound)");
+  }
+  // |acc| <= fan_in * 127 * 255 + |bias| < 2^31.
+  const std::int64_t headroom = (static_cast<std::int64_t>(1) << 31) - 1 - static_cast<std::int64_t>(fan_in) * 127 * 255;
+  for (std::uint32_t o = 0; o < out; ++o) {
+    const std::int64_t bias = b->Get(o);
+    if (bias > headroom || -bias > headroom) {
+      return c.fail(Status::kModelQuantisation, "int32 bias so large that the accumulator could overflow");
+    }
+    if (multiplier->Get(o) < (1 << 30) || shift->Get(o) < 1u || shift->Get(o) > 62u) {
+      return c.fail(Status::kModelQuantisation, "requantisation multiplier outside [2^30, 2^31) or shift outside [1, 62]");
+    }
+  }
+  for (flatbuffers::uoffset_t i = 0; i < w->size(); ++i) {
+    if (w->Get(i) == -128) {
+      return c.fail(Status::kModelQuantisation, "int8 weight -128 (symmetric weights are in [-127, 127])");
+    }
+  }
+  return Status::kOk;
+}
+
+template <typename L>
+Status check_float_linear(const Checker& c, std::uint32_t out, std::uint64_t weight_count, const L* layer) noexcept {
+  if (!has_length(layer->weights_f32(), weight_count) || !has_length(layer->bias_f32(), out)) {
+    return c.fail(Status::kModelParameters, "float weights or bias missing or of the wrong length");
+  }
+  if (!all_finite(layer->weights_f32()) || !all_finite(layer->bias_f32())) {
+    return c.fail(Status::kModelParameters, "non-finite float weight or bias");
+  }
+  return Status::kOk;
+}
+
+// Checks one network and computes its plan. The tensor after layer i lives
+// in buffer `current`: linear, pooling and up-sampling layers write into the
+// other buffer, activations work in place.
+Status check_network(const schema::Network* net, NumberType type, std::int32_t index, ModelCheck* check,
+                     NetworkPlan* plan) noexcept {
+  Checker c{check, index, -1};
+  const schema::Shape* in_shape = net->input_shape();
+  if (!shape_within_limits(*in_shape)) {
+    return c.fail(Status::kModelLimits, "network input shape empty or above the limits");
+  }
+  const bool int8 = type == NumberType::kInt8;
+  if (int8 && !valid_quant(net->input_quant())) {
+    return c.fail(Status::kModelQuantisation, "int8 network without a valid input quantisation");
+  }
+  const auto* layers = net->layers();
+  if (layers->size() == 0u || layers->size() > kMaxLayers) {
+    return c.fail(Status::kModelLimits, "network has no layers or more than kMaxLayers");
+  }
+  *plan = {};
+  plan->layer_count = layers->size();
+  plan->input_elements = static_cast<std::uint32_t>(elements(*in_shape));
+  std::uint32_t current = 0;
+  std::uint32_t buffer_elements[2] = {plan->input_elements, 0u};
+  schema::Shape shape = *in_shape;
+  const schema::Quant* quant = net->input_quant();
+  for (flatbuffers::uoffset_t i = 0; i < layers->size(); ++i) {
+    c.layer = static_cast<std::int32_t>(i);
+    const schema::Layer* layer = layers->Get(i);
+    const schema::Shape& out = *layer->output_shape();
+    if (!shape_within_limits(out)) {
+      return c.fail(Status::kModelLimits, "layer output shape empty or above the limits");
+    }
+    const schema::Quant* out_quant = layer->output_quant();
+    if (int8 && !valid_quant(out_quant)) {
+      return c.fail(Status::kModelQuantisation, "int8 layer without a valid output quantisation");
+    }
+    bool in_place = false;
+    switch (layer->params_type()) {
+      case schema::LayerParams::Conv2d: {
+        const schema::Conv2d* p = layer->params_as_Conv2d();
+        const std::uint32_t k = p->kernel();
+        if (p->in_channels() != shape.channels() || p->out_channels() != out.channels()) {
+          return c.fail(Status::kModelShapes, "conv2d channel counts do not match the tensors");
+        }
+        if (k < 1u || k > kMaxKernel || p->stride() < 1u || p->padding() >= k) {
+          return c.fail(Status::kModelLimits, "conv2d kernel, stride or padding out of range");
+        }
+        const std::uint64_t padded_h = static_cast<std::uint64_t>(shape.height()) + 2u * p->padding();
+        const std::uint64_t padded_w = static_cast<std::uint64_t>(shape.width()) + 2u * p->padding();
+        if (padded_h < k || padded_w < k || (padded_h - k) / p->stride() + 1u != out.height() ||
+            (padded_w - k) / p->stride() + 1u != out.width()) {
+          return c.fail(Status::kModelShapes, "conv2d output size does not follow from input, kernel, stride, padding");
+        }
+        const std::uint64_t fan_in = static_cast<std::uint64_t>(p->in_channels()) * k * k;
+        const std::uint64_t weights = fan_in * p->out_channels();
+        const Status st = int8 ? check_int8_linear(c, p->out_channels(), fan_in, weights, p->weights_i8(), p->bias_i32(),
+                                                   p->multiplier(), p->shift())
+                               : check_float_linear(c, p->out_channels(), weights, p);
+        if (!ok(st)) {
+          return st;
+        }
+        plan->macs += fan_in * elements(out);
+        plan->parameters += static_cast<std::uint32_t>(weights + p->out_channels());
+        break;
+      }
+      case schema::LayerParams::Dense: {
+        const schema::Dense* p = layer->params_as_Dense();
+        if (p->in_features() != elements(shape) || p->out_features() != elements(out)) {
+          return c.fail(Status::kModelShapes, "dense feature counts do not match the tensors");
+        }
+        const std::uint64_t weights = static_cast<std::uint64_t>(p->in_features()) * p->out_features();
+        const Status st = int8 ? check_int8_linear(c, p->out_features(), p->in_features(), weights, p->weights_i8(),
+                                                   p->bias_i32(), p->multiplier(), p->shift())
+                               : check_float_linear(c, p->out_features(), weights, p);
+        if (!ok(st)) {
+          return st;
+        }
+        plan->macs += weights;
+        plan->parameters += static_cast<std::uint32_t>(weights + p->out_features());
+        break;
+      }
+      case schema::LayerParams::MaxPool2d: {
+        const schema::MaxPool2d* p = layer->params_as_MaxPool2d();
+        if (p->size() < 1u || p->size() > kMaxKernel || p->stride() < 1u || p->size() > shape.height() ||
+            p->size() > shape.width()) {
+          return c.fail(Status::kModelLimits, "max-pool size or stride out of range");
+        }
+        if (out.channels() != shape.channels() || (shape.height() - p->size()) / p->stride() + 1u != out.height() ||
+            (shape.width() - p->size()) / p->stride() + 1u != out.width()) {
+          return c.fail(Status::kModelShapes, "max-pool output size does not follow from its input");
+        }
+        if (int8 && (out_quant->scale() != quant->scale() || out_quant->zero_point() != quant->zero_point())) {
+          return c.fail(Status::kModelQuantisation, "int8 max-pool must keep its input quantisation");
+        }
+        break;
+      }
+      case schema::LayerParams::Upsample: {
+        const schema::Upsample* p = layer->params_as_Upsample();
+        if (p->factor() < 1u || p->factor() > kMaxUpsample) {
+          return c.fail(Status::kModelLimits, "up-sampling factor out of range");
+        }
+        if (out.channels() != shape.channels() || out.height() != shape.height() * p->factor() ||
+            out.width() != shape.width() * p->factor()) {
+          return c.fail(Status::kModelShapes, "up-sampling output size does not follow from its input");
+        }
+        if (int8 && (out_quant->scale() != quant->scale() || out_quant->zero_point() != quant->zero_point())) {
+          return c.fail(Status::kModelQuantisation, "int8 up-sampling must keep its input quantisation");
+        }
+        break;
+      }
+      case schema::LayerParams::Activation: {
+        const schema::Activation* p = layer->params_as_Activation();
+        if (!same_shape(out, shape)) {
+          return c.fail(Status::kModelShapes, "activation changes the tensor shape");
+        }
+        if (p->kind() < schema::ActivationKind::MIN || p->kind() > schema::ActivationKind::MAX ||
+            !detmath::is_finite(p->alpha())) {
+          return c.fail(Status::kModelParameters, "unknown activation kind or non-finite alpha");
+        }
+        if (int8 && !has_length(p->table_i8(), 256u)) {
+          return c.fail(Status::kModelParameters, "int8 activation without its 256-entry table");
+        }
+        in_place = true;
+        break;
+      }
+      default:
+        return c.fail(Status::kModelParameters, "unknown layer type");
+    }
+    if (!in_place) {
+      current ^= 1u;
+    }
+    const std::uint32_t n = static_cast<std::uint32_t>(elements(out));
+    buffer_elements[current] = n > buffer_elements[current] ? n : buffer_elements[current];
+    shape = out;
+    quant = out_quant;
+  }
+  plan->output_elements = static_cast<std::uint32_t>(elements(shape));
+  plan->buffer_elements[0] = buffer_elements[0];
+  plan->buffer_elements[1] = buffer_elements[1];
+  plan->output_buffer = current;
+  return Status::kOk;
+}
+
+bool read_matrix(const flatbuffers::Vector<float>* v, Mat3* m) noexcept {
+  if (!has_length(v, 9u) || !all_finite(v)) {
+    return false;
+  }
+  for (int r = 0; r < 3; ++r) {
+    for (int k = 0; k < 3; ++k) {
+      m->m[r][k] = v->Get(static_cast<flatbuffers::uoffset_t>(3 * r + k));
+    }
+  }
+  return true;
+}
+
+float abs_value(float x) noexcept { return x < 0.0f ? -x : x; }
+
+std::size_t align4(std::size_t n) noexcept { return (n + 3u) & ~static_cast<std::size_t>(3u); }
+
+}  // namespace
+
+Status load_model(const std::uint8_t* bytes, std::size_t size, Model* model, ModelCheck* check) noexcept {
+  Checker c{check, -1, -1};
+  if (model == nullptr) {
+    return c.fail(Status::kInvalidArgument, "null model");
+  }
+  if (bytes == nullptr || size < 8u || (reinterpret_cast<std::uintptr_t>(bytes) & 3u) != 0u ||
+      size > static_cast<std::size_t>(FLATBUFFERS_MAX_BUFFER_SIZE)) {
+    return c.fail(Status::kModelBufferInvalid, "buffer null, shorter than 8 bytes, too large, or not 4-byte aligned");
+  }
+  if (!schema::ModelBufferHasIdentifier(bytes)) {
+    return c.fail(Status::kModelIdentifier, "file identifier is not RBDM");
+  }
+  flatbuffers::Verifier verifier(bytes, size, kMaxFlatbufferDepth, kMaxFlatbufferTables);
+  if (!schema::VerifyModelBuffer(verifier)) {
+    return c.fail(Status::kModelMalformed, "FlatBuffers verifier rejected the buffer");
+  }
+  const schema::Model* root = schema::GetModel(bytes);
+  if (root->format_version() != kModelFormatVersion) {
+    return c.fail(Status::kModelVersion, "unsupported format_version");
+  }
+  Model m{};
+  m.root = root;
+  m.file_bytes = size;
+  if (root->number_type() == schema::NumberType::Float32) {
+    m.number_type = NumberType::kFloat32;
+  } else if (root->number_type() == schema::NumberType::Int8) {
+    m.number_type = NumberType::kInt8;
+  } else {
+    return c.fail(Status::kModelParameters, "unknown number type");
+  }
+
+  const schema::ImageSpec* image = root->image();
+  if (image->height() < 1u || image->width() < 1u || image->channels() < 1u || image->height() > kMaxImageSide ||
+      image->width() > kMaxImageSide || image->channels() > kMaxImageChannels) {
+    return c.fail(Status::kModelLimits, "image geometry empty or above the limits");
+  }
+  if (!detmath::is_finite(image->pixel_scale()) || !detmath::is_finite(image->pixel_offset())) {
+    return c.fail(Status::kModelParameters, "non-finite image normalisation");
+  }
+  m.image_height = image->height();
+  m.image_width = image->width();
+  m.image_channels = image->channels();
+
+  Status st = check_network(root->encoder(), m.number_type, 0, check, &m.encoder);
+  if (!ok(st)) {
+    return st;
+  }
+  c.network = 0;
+  const schema::Shape& enc_in = *root->encoder()->input_shape();
+  if (enc_in.channels() != image->channels() || enc_in.height() != image->height() ||
+      enc_in.width() != image->width()) {
+    return c.fail(Status::kModelShapes, "encoder input shape differs from the image geometry");
+  }
+  if (m.encoder.output_elements != 6u) {
+    return c.fail(Status::kModelShapes, "encoder output is not 6 numbers (S^2 x S^2)");
+  }
+  if (m.number_type == NumberType::kInt8) {
+    // Camera bytes map exactly to int8: q = pixel - 128 with scale 1/255.
+    const schema::Quant* q = root->encoder()->input_quant();
+    if (image->pixel_scale() != 1.0f / 255.0f || image->pixel_offset() != 0.0f || q->scale() != 1.0f / 255.0f ||
+        q->zero_point() != -128) {
+      return c.fail(Status::kModelQuantisation, "int8 encoder input must be pixel/255 with scale 1/255, zero point -128");
+    }
+  }
+  m.has_decoder = root->decoder() != nullptr;
+  if (m.has_decoder) {
+    st = check_network(root->decoder(), m.number_type, 1, check, &m.decoder);
+    if (!ok(st)) {
+      return st;
+    }
+    c.network = 1;
+    const schema::Shape& dec_in = *root->decoder()->input_shape();
+    if (m.decoder.input_elements != 6u) {
+      return c.fail(Status::kModelShapes, "decoder input is not 6 numbers");
+    }
+    const schema::Layer* last = root->decoder()->layers()->Get(root->decoder()->layers()->size() - 1u);
+    const schema::Shape& dec_out = *last->output_shape();
+    if (dec_out.channels() != image->channels() || dec_out.height() != image->height() ||
+        dec_out.width() != image->width()) {
+      return c.fail(Status::kModelShapes, "decoder output shape differs from the image geometry");
+    }
+    static_cast<void>(dec_in);
+  }
+  c.network = -1;
+  c.layer = -1;
+
+  const schema::Dynamics* dyn = root->dynamics();
+  Mat3 J{};
+  Mat3 J_inv_file{};
+  if (!read_matrix(dyn->inertia(), &J) || !read_matrix(dyn->inertia_inv(), &J_inv_file)) {
+    return c.fail(Status::kModelInertia, "J or J^-1 is not 9 finite numbers");
+  }
+  Inertia inertia{};
+  if (!ok(make_inertia(J, &inertia))) {
+    return c.fail(Status::kModelInertia, "J is not symmetric positive definite");
+  }
+  // The file's J^-1 (computed by the exporter in double) must agree with
+  // the inverse of J to 1e-4 relative.
+  float scale = 0.0f;
+  for (int r = 0; r < 3; ++r) {
+    for (int k = 0; k < 3; ++k) {
+      scale = abs_value(inertia.J_inv.m[r][k]) > scale ? abs_value(inertia.J_inv.m[r][k]) : scale;
+    }
+  }
+  for (int r = 0; r < 3; ++r) {
+    for (int k = 0; k < 3; ++k) {
+      if (abs_value(J_inv_file.m[r][k] - inertia.J_inv.m[r][k]) > 1e-4f * scale ||
+          J_inv_file.m[r][k] != J_inv_file.m[k][r]) {
+        return c.fail(Status::kModelInertia, "J^-1 is not the (symmetric) inverse of J");
+      }
+    }
+  }
+  m.inertia = {inertia.J, J_inv_file};
+  if (!detmath::is_finite(dyn->dt()) || !(dyn->dt() > 0.0f) || dyn->substeps() < 1u || dyn->substeps() > kMaxSubsteps) {
+    return c.fail(Status::kModelIntegrator, "dt not finite and positive, or sub-steps outside [1, kMaxSubsteps]");
+  }
+  m.integrator = {dyn->dt(), dyn->substeps()};
+
+  const std::size_t element = m.number_type == NumberType::kFloat32 ? 4u : 1u;
+  std::size_t buf0 = m.encoder.buffer_elements[0];
+  std::size_t buf1 = m.encoder.buffer_elements[1];
+  if (m.has_decoder) {
+    buf0 = m.decoder.buffer_elements[0] > buf0 ? m.decoder.buffer_elements[0] : buf0;
+    buf1 = m.decoder.buffer_elements[1] > buf1 ? m.decoder.buffer_elements[1] : buf1;
+  }
+  m.arena_bytes = align4(buf0 * element) + align4(buf1 * element);
+  *model = m;
+  if (check != nullptr) {
+    *check = {Status::kOk, -1, -1, "ok"};
+  }
+  return Status::kOk;
+}
+
+std::size_t required_arena_bytes(const Model& model) noexcept { return model.arena_bytes; }
+
+}  // namespace rbd

@@ -1,0 +1,214 @@
+#include "rbd/predictor.h"
+
+#include "fb.h"
+#include "rbd/detmath.h"
+#include "rbd/network.h"
+#include "rbd/so3.h"
+
+namespace rbd {
+namespace {
+
+std::size_t align4(std::size_t n) noexcept { return (n + 3u) & ~static_cast<std::size_t>(3u); }
+
+std::size_t element_bytes(const Model& m) noexcept { return m.number_type == NumberType::kFloat32 ? 4u : 1u; }
+
+std::uint8_t to_pixel(float v) noexcept {
+  const std::int32_t p = detmath::round_to_int(255.0f * v);
+  return static_cast<std::uint8_t>(p < 0 ? 0 : (p > 255 ? 255 : p));
+}
+
+std::int8_t quantize(float x, const schema::Quant* q) noexcept {
+  const std::int32_t v = detmath::round_to_int(x / q->scale()) + q->zero_point();
+  return static_cast<std::int8_t>(v < -128 ? -128 : (v > 127 ? 127 : v));
+}
+
+}  // namespace
+
+Status Predictor::init(const Model& model, void* arena, std::size_t arena_bytes) noexcept {
+  model_ = nullptr;
+  if (model.root == nullptr || arena == nullptr || (reinterpret_cast<std::uintptr_t>(arena) & 3u) != 0u) {
+    return Status::kInvalidArgument;
+  }
+  if (arena_bytes < required_arena_bytes(model)) {
+    return Status::kArenaTooSmall;
+  }
+  std::size_t buf0 = model.encoder.buffer_elements[0];
+  if (model.has_decoder && model.decoder.buffer_elements[0] > buf0) {
+    buf0 = model.decoder.buffer_elements[0];
+  }
+  model_ = &model;
+  arena_ = static_cast<std::uint8_t*>(arena);
+  second_buffer_offset_ = align4(buf0 * element_bytes(model));
+  used_ = 0;
+  return Status::kOk;
+}
+
+Status Predictor::run(std::uint32_t network, const void** output) noexcept {
+  const NetworkPlan& plan = network == 0u ? model_->encoder : model_->decoder;
+  void* const buffers[2] = {arena_, arena_ + second_buffer_offset_};
+  const std::size_t e = element_bytes(*model_);
+  const std::size_t end0 = plan.buffer_elements[0] * e;
+  const std::size_t end1 = second_buffer_offset_ + plan.buffer_elements[1] * e;
+  used_ = end0 > used_ ? end0 : used_;
+  used_ = end1 > used_ ? end1 : used_;
+  return run_network(*model_, network == 0u ? NetworkId::kEncoder : NetworkId::kDecoder, buffers, output);
+}
+
+Status Predictor::encode(const std::uint8_t* image, std::size_t image_bytes, Mat3* inertial_R_body,
+                         float latent[6]) noexcept {
+  if (model_ == nullptr) {
+    return Status::kNotInitialised;
+  }
+  if (image == nullptr || inertial_R_body == nullptr) {
+    return Status::kInvalidArgument;
+  }
+  const std::uint32_t H = model_->image_height;
+  const std::uint32_t W = model_->image_width;
+  const std::uint32_t C = model_->image_channels;
+  if (image_bytes != static_cast<std::size_t>(H) * W * C) {
+    return Status::kImageMismatch;
+  }
+  const schema::Model* root = static_cast<const schema::Model*>(model_->root);
+  // HWC bytes -> CHW network input.
+  if (model_->number_type == NumberType::kFloat32) {
+    float* x = reinterpret_cast<float*>(arena_);
+    const float scale = root->image()->pixel_scale();
+    const float offset = root->image()->pixel_offset();
+    for (std::uint32_t c = 0; c < C; ++c) {
+      for (std::uint32_t p = 0; p < H * W; ++p) {
+        x[c * H * W + p] = static_cast<float>(image[p * C + c]) * scale + offset;
+      }
+    }
+  } else {
+    std::int8_t* x = reinterpret_cast<std::int8_t*>(arena_);
+    for (std::uint32_t c = 0; c < C; ++c) {
+      for (std::uint32_t p = 0; p < H * W; ++p) {
+        x[c * H * W + p] = static_cast<std::int8_t>(static_cast<std::int32_t>(image[p * C + c]) - 128);
+      }
+    }
+  }
+  const void* out = nullptr;
+  Status st = run(0u, &out);
+  if (!ok(st)) {
+    return st;
+  }
+  float z[6];
+  if (model_->number_type == NumberType::kFloat32) {
+    const float* y = static_cast<const float*>(out);
+    for (int i = 0; i < 6; ++i) {
+      z[i] = y[i];
+    }
+  } else {
+    const auto* layers = root->encoder()->layers();
+    const schema::Quant* q = layers->Get(layers->size() - 1u)->output_quant();
+    const std::int8_t* y = static_cast<const std::int8_t*>(out);
+    for (int i = 0; i < 6; ++i) {
+      z[i] = q->scale() * static_cast<float>(static_cast<std::int32_t>(y[i]) - q->zero_point());
+    }
+  }
+  if (latent != nullptr) {
+    for (int i = 0; i < 6; ++i) {
+      latent[i] = z[i];
+    }
+  }
+  return s2s2_to_rotation(z, inertial_R_body);
+}
+
+Status Predictor::estimate_state(const std::uint8_t* frame_t, const std::uint8_t* frame_t1, std::size_t image_bytes,
+                                 EstimatedState* state) noexcept {
+  if (state == nullptr) {
+    return Status::kInvalidArgument;
+  }
+  EstimatedState s{};
+  Mat3 R_t1{};
+  Status st = encode(frame_t, image_bytes, &s.inertial_R_body);
+  if (ok(st)) {
+    st = encode(frame_t1, image_bytes, &R_t1);
+  }
+  if (ok(st)) {
+    st = body_angular_velocity(s.inertial_R_body, R_t1, model_->integrator.dt, &s.omega_body);
+  }
+  if (ok(st)) {
+    st = shepperd_quaternion(s.inertial_R_body, &s.inertial_q_body);
+  }
+  if (!ok(st)) {
+    return st;
+  }
+  s.pi_body = body_momentum_from_angular_velocity(s.omega_body, model_->inertia.J);
+  *state = s;
+  return Status::kOk;
+}
+
+Status Predictor::rollout(const RigidBodyState& initial, std::uint32_t n_steps, RigidBodyState* out,
+                          std::uint32_t capacity) const noexcept {
+  if (model_ == nullptr) {
+    return Status::kNotInitialised;
+  }
+  return rbd::rollout(initial, model_->inertia, model_->integrator, n_steps, out, capacity);
+}
+
+Status Predictor::decode(const Mat3& inertial_R_body, std::uint8_t* image, std::size_t image_bytes) noexcept {
+  if (model_ == nullptr) {
+    return Status::kNotInitialised;
+  }
+  if (!model_->has_decoder) {
+    return Status::kNoDecoder;
+  }
+  if (image == nullptr) {
+    return Status::kInvalidArgument;
+  }
+  const std::uint32_t H = model_->image_height;
+  const std::uint32_t W = model_->image_width;
+  const std::uint32_t C = model_->image_channels;
+  if (image_bytes != static_cast<std::size_t>(H) * W * C) {
+    return Status::kImageMismatch;
+  }
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      if (!detmath::is_finite(inertial_R_body.m[r][c])) {
+        return Status::kNotFinite;
+      }
+    }
+  }
+  // f^-1(R) = (e1, e2), the first two columns.
+  const float z[6] = {inertial_R_body.m[0][0], inertial_R_body.m[1][0], inertial_R_body.m[2][0],
+                      inertial_R_body.m[0][1], inertial_R_body.m[1][1], inertial_R_body.m[2][1]};
+  const schema::Model* root = static_cast<const schema::Model*>(model_->root);
+  if (model_->number_type == NumberType::kFloat32) {
+    float* x = reinterpret_cast<float*>(arena_);
+    for (int i = 0; i < 6; ++i) {
+      x[i] = z[i];
+    }
+  } else {
+    std::int8_t* x = reinterpret_cast<std::int8_t*>(arena_);
+    for (int i = 0; i < 6; ++i) {
+      x[i] = quantize(z[i], root->decoder()->input_quant());
+    }
+  }
+  const void* out = nullptr;
+  const Status st = run(1u, &out);
+  if (!ok(st)) {
+    return st;
+  }
+  if (model_->number_type == NumberType::kFloat32) {
+    const float* y = static_cast<const float*>(out);
+    for (std::uint32_t c = 0; c < C; ++c) {
+      for (std::uint32_t p = 0; p < H * W; ++p) {
+        image[p * C + c] = to_pixel(y[c * H * W + p]);
+      }
+    }
+  } else {
+    const auto* layers = root->decoder()->layers();
+    const schema::Quant* q = layers->Get(layers->size() - 1u)->output_quant();
+    const std::int8_t* y = static_cast<const std::int8_t*>(out);
+    for (std::uint32_t c = 0; c < C; ++c) {
+      for (std::uint32_t p = 0; p < H * W; ++p) {
+        image[p * C + c] =
+            to_pixel(q->scale() * static_cast<float>(static_cast<std::int32_t>(y[c * H * W + p]) - q->zero_point()));
+      }
+    }
+  }
+  return Status::kOk;
+}
+
+}  // namespace rbd
