@@ -32,6 +32,21 @@ if(RBD_BUILD_HOST_TOOLS)
   target_link_libraries(datagen_test PRIVATE rbd::datagen)
   rbd_host_test(model_test)
   target_link_libraries(model_test PRIVATE rbd::exporter_core)
+
+  find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+  add_executable(make_test_models model/make_test_models.cpp)
+  target_include_directories(make_test_models PRIVATE unit ${OpenCV_INCLUDE_DIRS})
+  target_link_libraries(make_test_models PRIVATE rbd::exporter_core ${OpenCV_LIBS})
+  target_compile_options(make_test_models PRIVATE ${RBD_HOST_FLOAT_OPTIONS})
+  add_test(NAME model_tools_cli
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/model/cli_test.sh ${CMAKE_BINARY_DIR}/bin ${CMAKE_BINARY_DIR}/tests
+            ${CMAKE_SOURCE_DIR}/runtime/schema/rbd_model.fbs)
+  # The committed generated header is what flatc makes from the schema.
+  add_test(NAME schema_generated_header_is_current
+    COMMAND ${CMAKE_COMMAND} -DSCHEMA=${CMAKE_SOURCE_DIR}/runtime/schema/rbd_model.fbs
+            -DCOMMITTED=${CMAKE_SOURCE_DIR}/runtime/schema/rbd_model_generated.h -DOUT=${CMAKE_BINARY_DIR}/schema_check
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/model/check_generated_header.cmake)
+  set_tests_properties(model_tools_cli schema_generated_header_is_current PROPERTIES LABELS unit)
   add_test(NAME datagen_cli
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/datagen/cli_test.sh $<TARGET_FILE:rbd-datagen>
             ${CMAKE_CURRENT_SOURCE_DIR}/datagen/check_with_numpy.py)

@@ -1,0 +1,13 @@
+# cmake -DSCHEMA=... -DCOMMITTED=... -DOUT=dir -P check_generated_header.cmake
+find_program(FLATC flatc REQUIRED)
+file(REMOVE_RECURSE ${OUT})
+file(MAKE_DIRECTORY ${OUT})
+execute_process(COMMAND ${FLATC} --cpp --scoped-enums --gen-mutable -o ${OUT} ${SCHEMA} RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "flatc failed on ${SCHEMA}")
+endif()
+execute_process(COMMAND ${CMAKE_COMMAND} -E compare_files ${OUT}/rbd_model_generated.h ${COMMITTED} RESULT_VARIABLE diff)
+if(NOT diff EQUAL 0)
+  message(FATAL_ERROR "${COMMITTED} is not what flatc generates from ${SCHEMA}; regenerate it (runtime/schema/README.md)")
+endif()
+message(STATUS "generated header is current")

@@ -1,0 +1,249 @@
+// rbd-predict: run the flight runtime on two frames and predict the motion.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <vector>
+
+#include "atomic_output.h"
+#include "model_file.h"
+#include "npy.h"
+#include "rbd/predictor.h"
+#include "rbd/so3.h"
+
+namespace {
+
+using Image = std::vector<std::uint8_t>;
+
+std::string hex_floats(const float* v, std::size_t n) {
+  std::string s;
+  char buf[12];
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint32_t bits = 0;
+    std::memcpy(&bits, &v[i], 4);
+    std::snprintf(buf, sizeof buf, "%s%08x", i ? " " : "", bits);
+    s += buf;
+  }
+  return s;
+}
+
+std::string hex_bytes(const Image& img) {
+  static const char* digits = "0123456789abcdef";
+  std::string s;
+  s.reserve(img.size() * 2);
+  for (std::uint8_t b : img) {
+    s.push_back(digits[b >> 4]);
+    s.push_back(digits[b & 15]);
+  }
+  return s;
+}
+
+Image read_png(const std::string& path, const rbd::Model& m) {
+  const cv::Mat bgr = cv::imread(path, cv::IMREAD_COLOR);
+  if (bgr.empty()) {
+    throw std::runtime_error(path + ": cannot read the image");
+  }
+  if (static_cast<std::uint32_t>(bgr.rows) != m.image_height || static_cast<std::uint32_t>(bgr.cols) != m.image_width ||
+      m.image_channels != 3) {
+    throw std::runtime_error(path + ": image is " + std::to_string(bgr.cols) + "x" + std::to_string(bgr.rows) +
+                             ", the model takes " + std::to_string(m.image_width) + "x" + std::to_string(m.image_height) +
+                             "x" + std::to_string(m.image_channels));
+  }
+  cv::Mat rgb;
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  return Image(rgb.data, rgb.data + rgb.total() * 3);
+}
+
+double pixel_mse(const Image& a, const Image& b) {
+  double s = 0.0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const double d = (static_cast<double>(a[i]) - static_cast<double>(b[i])) / 255.0;
+    s += d * d;
+  }
+  return s / static_cast<double>(a.size());
+}
+
+void write_strip(const std::string& path, const std::vector<Image>& top, const std::vector<Image>& bottom, int h, int w) {
+  const int zoom = 3;
+  const int cols = static_cast<int>(std::max(top.size(), bottom.size()));
+  const int rows = (top.empty() ? 0 : 1) + (bottom.empty() ? 0 : 1);
+  cv::Mat strip(rows * (h * zoom + 2) + 2, cols * (w * zoom + 2) + 2, CV_8UC3, cv::Scalar(40, 40, 40));
+  int row = 0;
+  for (const std::vector<Image>* images : {&top, &bottom}) {
+    if (images->empty()) continue;
+    for (std::size_t k = 0; k < images->size(); ++k) {
+      cv::Mat rgb(h, w, CV_8UC3, const_cast<std::uint8_t*>((*images)[k].data()));
+      cv::Mat big;
+      cv::resize(rgb, big, cv::Size(w * zoom, h * zoom), 0, 0, cv::INTER_NEAREST);
+      cv::cvtColor(big, big, cv::COLOR_RGB2BGR);
+      big.copyTo(strip(cv::Rect(2 + static_cast<int>(k) * (w * zoom + 2), 2 + row * (h * zoom + 2), w * zoom, h * zoom)));
+    }
+    ++row;
+  }
+  if (!cv::imwrite(path, strip)) {
+    throw std::runtime_error(path + ": cannot write");
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "Run the flight runtime on two consecutive frames: estimate attitude, body rate and momentum, then\n"
+      "predict the next --steps frames (RK4 with the model's J) and, with a decoder, their images.\n"
+      "Frames come from a dataset trajectory (frames 0 and 1) or from two PNG files. Writes DIR/states.jsonl,\n"
+      "DIR/strip.png (ground truth over prediction) and DIR/summary.json; --dump prints every output as\n"
+      "exact hex (float bit patterns, image bytes) for bit-exact comparisons."};
+  std::string model_path, dataset, out_dir;
+  std::vector<std::string> frames;
+  std::int64_t traj = 0;
+  std::uint32_t steps = 30;
+  bool dump = false;
+  app.add_option("--model", model_path, "model file (.rbdm)")->required();
+  auto* ds = app.add_option("--dataset", dataset, "dataset directory (images.npy)");
+  app.add_option("--traj", traj, "trajectory index in the dataset")->capture_default_str();
+  auto* fr = app.add_option("--frames", frames, "two PNG frames, t and t+1")->expected(2);
+  ds->excludes(fr);
+  app.add_option("--steps", steps, "frames to predict after the two given ones")
+      ->check(CLI::Range(1u, 100000u))
+      ->capture_default_str();
+  app.add_option("--out", out_dir, "output directory (created)");
+  app.add_flag("--dump", dump, "print every output as exact hex on stdout");
+  CLI11_PARSE(app, argc, argv);
+  if (dataset.empty() && frames.empty()) {
+    std::fprintf(stderr, "rbd-predict: give --dataset D [--traj K] or --frames A.png B.png (see --help)\n");
+    return 2;
+  }
+  try {
+    const rbd::tools::ModelFile f(model_path);
+    if (f.status != rbd::Status::kOk) {
+      std::fprintf(stderr, "rbd-predict: %s: invalid model: %s\n", model_path.c_str(), f.describe_failure().c_str());
+      return 1;
+    }
+    const rbd::Model& m = f.model;
+    const std::size_t image_bytes = static_cast<std::size_t>(m.image_height) * m.image_width * m.image_channels;
+    Image frame0, frame1;
+    std::vector<Image> truth;  // frames 0 .. steps + 1 when known
+    if (!dataset.empty()) {
+      const rbd::host::NpyFile images(dataset + "/images.npy");
+      images.require_shape({-1, -1, m.image_height, m.image_width, m.image_channels});
+      const std::int64_t n = images.shape()[0];
+      const std::int64_t t = images.shape()[1];
+      if (traj < 0 || traj >= n) {
+        throw std::runtime_error("--traj " + std::to_string(traj) + " outside [0, " + std::to_string(n) + ")");
+      }
+      const std::int64_t known = std::min<std::int64_t>(t, static_cast<std::int64_t>(steps) + 2);
+      for (std::int64_t k = 0; k < known; ++k) {
+        const std::uint8_t* p = images.as_uint8() + (traj * t + k) * static_cast<std::int64_t>(image_bytes);
+        truth.emplace_back(p, p + image_bytes);
+      }
+      if (truth.size() < 2) {
+        throw std::runtime_error(dataset + ": trajectories need at least 2 frames");
+      }
+      frame0 = truth[0];
+      frame1 = truth[1];
+    } else {
+      frame0 = read_png(frames[0], m);
+      frame1 = read_png(frames[1], m);
+    }
+
+    std::vector<std::uint32_t> arena(rbd::required_arena_bytes(m) / 4 + 1);
+    rbd::Predictor predictor;
+    rbd::Status st = predictor.init(m, arena.data(), arena.size() * 4);
+    float latent0[6], latent1[6];
+    rbd::Mat3 R1{};
+    rbd::EstimatedState s{};
+    if (rbd::ok(st)) st = predictor.encode(frame1.data(), image_bytes, &R1, latent1);
+    if (rbd::ok(st)) st = predictor.encode(frame0.data(), image_bytes, &s.inertial_R_body, latent0);
+    if (rbd::ok(st)) st = predictor.estimate_state(frame0.data(), frame1.data(), image_bytes, &s);
+    std::vector<rbd::RigidBodyState> future(steps + 1);
+    if (rbd::ok(st)) st = predictor.rollout(s.state(), steps + 1, future.data(), steps + 1);
+    if (!rbd::ok(st)) {
+      std::fprintf(stderr, "rbd-predict: the runtime returned %s\n", rbd::status_name(st));
+      return 1;
+    }
+    // Predicted images of frames 1 .. steps + 1 (frame 1 was given; it is shown, not scored).
+    std::vector<Image> predicted;
+    if (m.has_decoder) {
+      for (const rbd::RigidBodyState& x : future) {
+        Image img(image_bytes);
+        st = predictor.decode(rbd::quat_to_matrix(x.inertial_q_body), img.data(), img.size());
+        if (!rbd::ok(st)) {
+          std::fprintf(stderr, "rbd-predict: decode returned %s\n", rbd::status_name(st));
+          return 1;
+        }
+        predicted.push_back(std::move(img));
+      }
+    }
+    if (dump) {
+      std::printf("latent0 %s\nlatent1 %s\n", hex_floats(latent0, 6).c_str(), hex_floats(latent1, 6).c_str());
+      std::printf("R0 %s\n", hex_floats(&s.inertial_R_body.m[0][0], 9).c_str());
+      const float q[4] = {s.inertial_q_body.w, s.inertial_q_body.x, s.inertial_q_body.y, s.inertial_q_body.z};
+      const float w[3] = {s.omega_body.x, s.omega_body.y, s.omega_body.z};
+      const float pi[3] = {s.pi_body.x, s.pi_body.y, s.pi_body.z};
+      std::printf("q0 %s\nomega0 %s\npi0 %s\n", hex_floats(q, 4).c_str(), hex_floats(w, 3).c_str(), hex_floats(pi, 3).c_str());
+      for (std::size_t k = 0; k < future.size(); ++k) {
+        const rbd::Quat& fq = future[k].inertial_q_body;
+        const float v[7] = {fq.w, fq.x, fq.y, fq.z, future[k].pi_body.x, future[k].pi_body.y, future[k].pi_body.z};
+        std::printf("state %zu %s\n", k + 1, hex_floats(v, 7).c_str());
+      }
+      for (std::size_t k = 0; k < predicted.size(); ++k) {
+        std::printf("image %zu %s\n", k + 1, hex_bytes(predicted[k]).c_str());
+      }
+    }
+    nlohmann::json summary;
+    summary["model"] = model_path;
+    summary["steps"] = steps;
+    summary["omega0"] = {s.omega_body.x, s.omega_body.y, s.omega_body.z};
+    summary["pi0"] = {s.pi_body.x, s.pi_body.y, s.pi_body.z};
+    double mse_sum = 0.0;
+    std::size_t scored = 0;
+    for (std::size_t k = 2; k < truth.size() && k - 1 < predicted.size(); ++k) {
+      mse_sum += pixel_mse(truth[k], predicted[k - 1]);
+      ++scored;
+    }
+    if (scored > 0) {
+      summary["pixel_mse_x1e3"] = 1e3 * mse_sum / static_cast<double>(scored);
+      summary["scored_frames"] = scored;
+    }
+    if (!out_dir.empty()) {
+      std::filesystem::create_directories(out_dir);
+      std::string lines;
+      auto line = [&](std::size_t t, const rbd::Quat& q, const rbd::Vec3& pi, const rbd::Vec3& omega) {
+        nlohmann::json j{{"t", t}, {"q", {q.w, q.x, q.y, q.z}}, {"pi", {pi.x, pi.y, pi.z}}, {"omega", {omega.x, omega.y, omega.z}}};
+        lines += j.dump() + "\n";
+      };
+      line(0, s.inertial_q_body, s.pi_body, s.omega_body);
+      for (std::size_t k = 0; k < future.size(); ++k) {
+        line(k + 1, future[k].inertial_q_body, future[k].pi_body,
+             rbd::body_angular_velocity_from_momentum(future[k].pi_body, m.inertia.J_inv));
+      }
+      rbd::host::write_file_atomic(out_dir + "/states.jsonl", lines);
+      std::vector<Image> top = truth.empty() ? std::vector<Image>{frame0, frame1} : truth;
+      std::vector<Image> bottom;
+      if (!predicted.empty()) {
+        bottom.push_back(frame0);
+        bottom.insert(bottom.end(), predicted.begin(), predicted.end());
+      }
+      write_strip(out_dir + "/strip.png", top, bottom, static_cast<int>(m.image_height), static_cast<int>(m.image_width));
+      rbd::host::write_file_atomic(out_dir + "/summary.json", summary.dump(2) + "\n");
+    }
+    if (!dump) {
+      std::printf("omega0 = (%.4f, %.4f, %.4f) rad/s, |Pi0| = %.4f", static_cast<double>(s.omega_body.x),
+                  static_cast<double>(s.omega_body.y), static_cast<double>(s.omega_body.z),
+                  static_cast<double>(rbd::casimir_norm(s.pi_body)));
+      if (summary.contains("pixel_mse_x1e3")) {
+        std::printf(", pixel MSE x1e3 over frames 2..%zu = %.3f", scored + 1, summary["pixel_mse_x1e3"].get<double>());
+      }
+      std::printf("%s%s\n", out_dir.empty() ? "" : "; wrote ", out_dir.c_str());
+    }
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "rbd-predict: %s\n", e.what());
+    return 1;
+  }
+}
