@@ -71,3 +71,18 @@ set_tests_properties(runtime_symbols_check_rejects_bad_library PROPERTIES
 set_tests_properties(runtime_symbols_no_heap_no_exceptions_no_libm
   runtime_symbols_check_rejects_bad_library_build runtime_symbols_check_rejects_bad_library
   PROPERTIES LABELS unit)
+
+# The documented runtime example compiles with the flight flags and runs.
+if(RBD_BUILD_HOST_TOOLS)
+  add_executable(run_predict_example model/run_predict_example.cpp ${CMAKE_SOURCE_DIR}/docs/examples/predict_example.cpp)
+  target_include_directories(run_predict_example PRIVATE unit)
+  target_link_libraries(run_predict_example PRIVATE rbd::exporter_core)
+  set_source_files_properties(${CMAKE_SOURCE_DIR}/docs/examples/predict_example.cpp PROPERTIES
+    COMPILE_OPTIONS "${RBD_FLIGHT_COMPILE_OPTIONS};-Wno-double-promotion")
+  add_test(NAME runtime_doc_example COMMAND run_predict_example)
+  add_test(NAME runtime_doc_shows_the_example
+    COMMAND ${CMAKE_COMMAND} -DDOC=${CMAKE_SOURCE_DIR}/docs/runtime.md
+            -DEXAMPLE=${CMAKE_SOURCE_DIR}/docs/examples/predict_example.cpp
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/model/check_doc_example.cmake)
+  set_tests_properties(runtime_doc_example runtime_doc_shows_the_example PROPERTIES LABELS unit)
+endif()
