@@ -113,6 +113,10 @@ fb::Offset<schema::Network> build_f32_network(fb::FlatBufferBuilder& b, const Fl
         type = schema::LayerParams::Activation;
         params = schema::CreateActivation(b, to_schema(l.activation), l.alpha).Union();
         break;
+      case LayerType::kChannelAffine:
+        type = schema::LayerParams::ChannelAffine;
+        params = schema::CreateChannelAffine(b, l.in_channels, b.CreateVector(l.weights), b.CreateVector(l.bias)).Union();
+        break;
     }
     const schema::Shape out = to_schema(shapes[i]);
     layers.push_back(schema::CreateLayer(b, b.CreateString(l.name), type, params, &out, nullptr));
@@ -215,6 +219,16 @@ fb::Offset<schema::Network> build_int8_network(fb::FlatBufferBuilder& b, const F
         params = schema::CreateActivation(b, to_schema(l.activation), l.alpha, b.CreateVector(table)).Union();
         break;
       }
+      case LayerType::kChannelAffine: {
+        out = choose_quant(ranges[i + 1]);
+        const QuantLinear q = quantize_linear(l, l.in_channels, current, out, label);
+        type = schema::LayerParams::ChannelAffine;
+        params = schema::CreateChannelAffine(b, l.in_channels, 0, 0, b.CreateVector(q.weights), b.CreateVector(q.bias),
+                                             b.CreateVector(q.weight_scale), b.CreateVector(q.multiplier),
+                                             b.CreateVector(q.shift))
+                     .Union();
+        break;
+      }
     }
     const schema::Shape shape = to_schema(shapes[i]);
     const schema::Quant quant(out.scale, out.zero_point);
@@ -290,6 +304,11 @@ std::vector<TensorShape> infer_shapes(const FloatNetwork& net) {
         break;
       case LayerType::kActivation:
         break;
+      case LayerType::kChannelAffine:
+        if (l.in_channels != s.channels || l.weights.size() != s.channels || l.bias.size() != s.channels) {
+          fail(label + ": channel affine size mismatch");
+        }
+        break;
     }
     shapes.push_back(s);
   }
@@ -342,6 +361,19 @@ void fold_batchnorm_into_next(const BatchNorm& bn, std::uint32_t spatial, FloatL
   } else {
     fail("batch-norm can only be folded into a following convolution or dense layer");
   }
+}
+
+FloatLayer batchnorm_as_affine(const BatchNorm& bn, const std::string& name) {
+  FloatLayer l;
+  l.type = LayerType::kChannelAffine;
+  l.name = name;
+  l.in_channels = static_cast<std::uint32_t>(bn.gamma.size());
+  for (std::size_t c = 0; c < bn.gamma.size(); ++c) {
+    const double s = bn.gamma[c] / std::sqrt(bn.var[c] + bn.eps);
+    l.weights.push_back(static_cast<float>(s));
+    l.bias.push_back(static_cast<float>(bn.beta[c] - bn.mean[c] * s));
+  }
+  return l;
 }
 
 QuantParams choose_quant(const Range& r) {

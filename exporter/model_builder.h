@@ -15,7 +15,7 @@ namespace rbd::exporter {
 
 inline constexpr const char* kExporterVersion = "1.0.0";
 
-enum class LayerType { kConv2d, kDense, kMaxPool2d, kUpsample, kActivation };
+enum class LayerType { kConv2d, kDense, kMaxPool2d, kUpsample, kActivation, kChannelAffine };
 enum class Activation { kIdentity = 0, kElu = 1, kRelu = 2, kSigmoid = 3 };
 
 struct TensorShape {
@@ -29,7 +29,8 @@ struct TensorShape {
 struct FloatLayer {
   LayerType type = LayerType::kDense;
   std::string name;
-  // kConv2d: weights OIHW; kDense: weights [out][in].
+  // kConv2d: weights OIHW; kDense: weights [out][in]; kChannelAffine:
+  // weights = per-channel scale, bias = per-channel offset (in_channels of them).
   std::uint32_t in_channels = 0, out_channels = 0, kernel = 0, stride = 1, padding = 0;
   std::uint32_t in_features = 0, out_features = 0;
   std::vector<float> weights, bias;
@@ -55,6 +56,10 @@ struct BatchNorm {
   std::vector<double> gamma, beta, mean, var;
   double eps = 1e-5;
 };
+
+// The same normalisation as a kChannelAffine layer (for a BatchNorm that
+// cannot be folded exactly, e.g. before a zero-padded convolution).
+FloatLayer batchnorm_as_affine(const BatchNorm& bn, const std::string& name);
 
 // Folds a BatchNorm whose output feeds `next` into next's weights and bias
 // (exact for dense layers and for unpadded convolutions, whose inputs are

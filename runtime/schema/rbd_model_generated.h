@@ -35,6 +35,9 @@ struct UpsampleBuilder;
 struct Activation;
 struct ActivationBuilder;
 
+struct ChannelAffine;
+struct ChannelAffineBuilder;
+
 struct Layer;
 struct LayerBuilder;
 
@@ -126,37 +129,40 @@ enum class LayerParams : uint8_t {
   MaxPool2d = 3,
   Upsample = 4,
   Activation = 5,
+  ChannelAffine = 6,
   MIN = NONE,
-  MAX = Activation
+  MAX = ChannelAffine
 };
 
-inline const LayerParams (&EnumValuesLayerParams())[6] {
+inline const LayerParams (&EnumValuesLayerParams())[7] {
   static const LayerParams values[] = {
     LayerParams::NONE,
     LayerParams::Conv2d,
     LayerParams::Dense,
     LayerParams::MaxPool2d,
     LayerParams::Upsample,
-    LayerParams::Activation
+    LayerParams::Activation,
+    LayerParams::ChannelAffine
   };
   return values;
 }
 
 inline const char * const *EnumNamesLayerParams() {
-  static const char * const names[7] = {
+  static const char * const names[8] = {
     "NONE",
     "Conv2d",
     "Dense",
     "MaxPool2d",
     "Upsample",
     "Activation",
+    "ChannelAffine",
     nullptr
   };
   return names;
 }
 
 inline const char *EnumNameLayerParams(LayerParams e) {
-  if (flatbuffers::IsOutRange(e, LayerParams::NONE, LayerParams::Activation)) return "";
+  if (flatbuffers::IsOutRange(e, LayerParams::NONE, LayerParams::ChannelAffine)) return "";
   const size_t index = static_cast<size_t>(e);
   return EnumNamesLayerParams()[index];
 }
@@ -183,6 +189,10 @@ template<> struct LayerParamsTraits<rbd::schema::Upsample> {
 
 template<> struct LayerParamsTraits<rbd::schema::Activation> {
   static const LayerParams enum_value = LayerParams::Activation;
+};
+
+template<> struct LayerParamsTraits<rbd::schema::ChannelAffine> {
+  static const LayerParams enum_value = LayerParams::ChannelAffine;
 };
 
 bool VerifyLayerParams(flatbuffers::Verifier &verifier, const void *obj, LayerParams type);
@@ -857,6 +867,177 @@ inline flatbuffers::Offset<Activation> CreateActivationDirect(
       table_i8__);
 }
 
+struct ChannelAffine FLATBUFFERS_FINAL_CLASS : private flatbuffers::Table {
+  typedef ChannelAffineBuilder Builder;
+  enum FlatBuffersVTableOffset FLATBUFFERS_VTABLE_UNDERLYING_TYPE {
+    VT_CHANNELS = 4,
+    VT_SCALE_F32 = 6,
+    VT_OFFSET_F32 = 8,
+    VT_WEIGHTS_I8 = 10,
+    VT_BIAS_I32 = 12,
+    VT_WEIGHT_SCALE = 14,
+    VT_MULTIPLIER = 16,
+    VT_SHIFT = 18
+  };
+  uint32_t channels() const {
+    return GetField<uint32_t>(VT_CHANNELS, 0);
+  }
+  bool mutate_channels(uint32_t _channels = 0) {
+    return SetField<uint32_t>(VT_CHANNELS, _channels, 0);
+  }
+  const flatbuffers::Vector<float> *scale_f32() const {
+    return GetPointer<const flatbuffers::Vector<float> *>(VT_SCALE_F32);
+  }
+  flatbuffers::Vector<float> *mutable_scale_f32() {
+    return GetPointer<flatbuffers::Vector<float> *>(VT_SCALE_F32);
+  }
+  const flatbuffers::Vector<float> *offset_f32() const {
+    return GetPointer<const flatbuffers::Vector<float> *>(VT_OFFSET_F32);
+  }
+  flatbuffers::Vector<float> *mutable_offset_f32() {
+    return GetPointer<flatbuffers::Vector<float> *>(VT_OFFSET_F32);
+  }
+  const flatbuffers::Vector<int8_t> *weights_i8() const {
+    return GetPointer<const flatbuffers::Vector<int8_t> *>(VT_WEIGHTS_I8);
+  }
+  flatbuffers::Vector<int8_t> *mutable_weights_i8() {
+    return GetPointer<flatbuffers::Vector<int8_t> *>(VT_WEIGHTS_I8);
+  }
+  const flatbuffers::Vector<int32_t> *bias_i32() const {
+    return GetPointer<const flatbuffers::Vector<int32_t> *>(VT_BIAS_I32);
+  }
+  flatbuffers::Vector<int32_t> *mutable_bias_i32() {
+    return GetPointer<flatbuffers::Vector<int32_t> *>(VT_BIAS_I32);
+  }
+  const flatbuffers::Vector<float> *weight_scale() const {
+    return GetPointer<const flatbuffers::Vector<float> *>(VT_WEIGHT_SCALE);
+  }
+  flatbuffers::Vector<float> *mutable_weight_scale() {
+    return GetPointer<flatbuffers::Vector<float> *>(VT_WEIGHT_SCALE);
+  }
+  const flatbuffers::Vector<int32_t> *multiplier() const {
+    return GetPointer<const flatbuffers::Vector<int32_t> *>(VT_MULTIPLIER);
+  }
+  flatbuffers::Vector<int32_t> *mutable_multiplier() {
+    return GetPointer<flatbuffers::Vector<int32_t> *>(VT_MULTIPLIER);
+  }
+  const flatbuffers::Vector<uint8_t> *shift() const {
+    return GetPointer<const flatbuffers::Vector<uint8_t> *>(VT_SHIFT);
+  }
+  flatbuffers::Vector<uint8_t> *mutable_shift() {
+    return GetPointer<flatbuffers::Vector<uint8_t> *>(VT_SHIFT);
+  }
+  bool Verify(flatbuffers::Verifier &verifier) const {
+    return VerifyTableStart(verifier) &&
+           VerifyField<uint32_t>(verifier, VT_CHANNELS, 4) &&
+           VerifyOffset(verifier, VT_SCALE_F32) &&
+           verifier.VerifyVector(scale_f32()) &&
+           VerifyOffset(verifier, VT_OFFSET_F32) &&
+           verifier.VerifyVector(offset_f32()) &&
+           VerifyOffset(verifier, VT_WEIGHTS_I8) &&
+           verifier.VerifyVector(weights_i8()) &&
+           VerifyOffset(verifier, VT_BIAS_I32) &&
+           verifier.VerifyVector(bias_i32()) &&
+           VerifyOffset(verifier, VT_WEIGHT_SCALE) &&
+           verifier.VerifyVector(weight_scale()) &&
+           VerifyOffset(verifier, VT_MULTIPLIER) &&
+           verifier.VerifyVector(multiplier()) &&
+           VerifyOffset(verifier, VT_SHIFT) &&
+           verifier.VerifyVector(shift()) &&
+           verifier.EndTable();
+  }
+};
+
+struct ChannelAffineBuilder {
+  typedef ChannelAffine Table;
+  flatbuffers::FlatBufferBuilder &fbb_;
+  flatbuffers::uoffset_t start_;
+  void add_channels(uint32_t channels) {
+    fbb_.AddElement<uint32_t>(ChannelAffine::VT_CHANNELS, channels, 0);
+  }
+  void add_scale_f32(flatbuffers::Offset<flatbuffers::Vector<float>> scale_f32) {
+    fbb_.AddOffset(ChannelAffine::VT_SCALE_F32, scale_f32);
+  }
+  void add_offset_f32(flatbuffers::Offset<flatbuffers::Vector<float>> offset_f32) {
+    fbb_.AddOffset(ChannelAffine::VT_OFFSET_F32, offset_f32);
+  }
+  void add_weights_i8(flatbuffers::Offset<flatbuffers::Vector<int8_t>> weights_i8) {
+    fbb_.AddOffset(ChannelAffine::VT_WEIGHTS_I8, weights_i8);
+  }
+  void add_bias_i32(flatbuffers::Offset<flatbuffers::Vector<int32_t>> bias_i32) {
+    fbb_.AddOffset(ChannelAffine::VT_BIAS_I32, bias_i32);
+  }
+  void add_weight_scale(flatbuffers::Offset<flatbuffers::Vector<float>> weight_scale) {
+    fbb_.AddOffset(ChannelAffine::VT_WEIGHT_SCALE, weight_scale);
+  }
+  void add_multiplier(flatbuffers::Offset<flatbuffers::Vector<int32_t>> multiplier) {
+    fbb_.AddOffset(ChannelAffine::VT_MULTIPLIER, multiplier);
+  }
+  void add_shift(flatbuffers::Offset<flatbuffers::Vector<uint8_t>> shift) {
+    fbb_.AddOffset(ChannelAffine::VT_SHIFT, shift);
+  }
+  explicit ChannelAffineBuilder(flatbuffers::FlatBufferBuilder &_fbb)
+        : fbb_(_fbb) {
+    start_ = fbb_.StartTable();
+  }
+  flatbuffers::Offset<ChannelAffine> Finish() {
+    const auto end = fbb_.EndTable(start_);
+    auto o = flatbuffers::Offset<ChannelAffine>(end);
+    return o;
+  }
+};
+
+inline flatbuffers::Offset<ChannelAffine> CreateChannelAffine(
+    flatbuffers::FlatBufferBuilder &_fbb,
+    uint32_t channels = 0,
+    flatbuffers::Offset<flatbuffers::Vector<float>> scale_f32 = 0,
+    flatbuffers::Offset<flatbuffers::Vector<float>> offset_f32 = 0,
+    flatbuffers::Offset<flatbuffers::Vector<int8_t>> weights_i8 = 0,
+    flatbuffers::Offset<flatbuffers::Vector<int32_t>> bias_i32 = 0,
+    flatbuffers::Offset<flatbuffers::Vector<float>> weight_scale = 0,
+    flatbuffers::Offset<flatbuffers::Vector<int32_t>> multiplier = 0,
+    flatbuffers::Offset<flatbuffers::Vector<uint8_t>> shift = 0) {
+  ChannelAffineBuilder builder_(_fbb);
+  builder_.add_shift(shift);
+  builder_.add_multiplier(multiplier);
+  builder_.add_weight_scale(weight_scale);
+  builder_.add_bias_i32(bias_i32);
+  builder_.add_weights_i8(weights_i8);
+  builder_.add_offset_f32(offset_f32);
+  builder_.add_scale_f32(scale_f32);
+  builder_.add_channels(channels);
+  return builder_.Finish();
+}
+
+inline flatbuffers::Offset<ChannelAffine> CreateChannelAffineDirect(
+    flatbuffers::FlatBufferBuilder &_fbb,
+    uint32_t channels = 0,
+    const std::vector<float> *scale_f32 = nullptr,
+    const std::vector<float> *offset_f32 = nullptr,
+    const std::vector<int8_t> *weights_i8 = nullptr,
+    const std::vector<int32_t> *bias_i32 = nullptr,
+    const std::vector<float> *weight_scale = nullptr,
+    const std::vector<int32_t> *multiplier = nullptr,
+    const std::vector<uint8_t> *shift = nullptr) {
+  auto scale_f32__ = scale_f32 ? _fbb.CreateVector<float>(*scale_f32) : 0;
+  auto offset_f32__ = offset_f32 ? _fbb.CreateVector<float>(*offset_f32) : 0;
+  auto weights_i8__ = weights_i8 ? _fbb.CreateVector<int8_t>(*weights_i8) : 0;
+  auto bias_i32__ = bias_i32 ? _fbb.CreateVector<int32_t>(*bias_i32) : 0;
+  auto weight_scale__ = weight_scale ? _fbb.CreateVector<float>(*weight_scale) : 0;
+  auto multiplier__ = multiplier ? _fbb.CreateVector<int32_t>(*multiplier) : 0;
+  auto shift__ = shift ? _fbb.CreateVector<uint8_t>(*shift) : 0;
+  return rbd::schema::CreateChannelAffine(
+      _fbb,
+      channels,
+      scale_f32__,
+      offset_f32__,
+      weights_i8__,
+      bias_i32__,
+      weight_scale__,
+      multiplier__,
+      shift__);
+}
+
 struct Layer FLATBUFFERS_FINAL_CLASS : private flatbuffers::Table {
   typedef LayerBuilder Builder;
   enum FlatBuffersVTableOffset FLATBUFFERS_VTABLE_UNDERLYING_TYPE {
@@ -893,6 +1074,9 @@ struct Layer FLATBUFFERS_FINAL_CLASS : private flatbuffers::Table {
   }
   const rbd::schema::Activation *params_as_Activation() const {
     return params_type() == rbd::schema::LayerParams::Activation ? static_cast<const rbd::schema::Activation *>(params()) : nullptr;
+  }
+  const rbd::schema::ChannelAffine *params_as_ChannelAffine() const {
+    return params_type() == rbd::schema::LayerParams::ChannelAffine ? static_cast<const rbd::schema::ChannelAffine *>(params()) : nullptr;
   }
   void *mutable_params() {
     return GetPointer<void *>(VT_PARAMS);
@@ -940,6 +1124,10 @@ template<> inline const rbd::schema::Upsample *Layer::params_as<rbd::schema::Ups
 
 template<> inline const rbd::schema::Activation *Layer::params_as<rbd::schema::Activation>() const {
   return params_as_Activation();
+}
+
+template<> inline const rbd::schema::ChannelAffine *Layer::params_as<rbd::schema::ChannelAffine>() const {
+  return params_as_ChannelAffine();
 }
 
 struct LayerBuilder {
@@ -1619,6 +1807,10 @@ inline bool VerifyLayerParams(flatbuffers::Verifier &verifier, const void *obj, 
     }
     case LayerParams::Activation: {
       auto ptr = reinterpret_cast<const rbd::schema::Activation *>(obj);
+      return verifier.VerifyTable(ptr);
+    }
+    case LayerParams::ChannelAffine: {
+      auto ptr = reinterpret_cast<const rbd::schema::ChannelAffine *>(obj);
       return verifier.VerifyTable(ptr);
     }
     default: return true;

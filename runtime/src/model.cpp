@@ -222,6 +222,26 @@ Status check_network(const schema::Network* net, NumberType type, std::int32_t i
         in_place = true;
         break;
       }
+      case schema::LayerParams::ChannelAffine: {
+        const schema::ChannelAffine* p = layer->params_as_ChannelAffine();
+        if (!same_shape(out, shape) || p->channels() != shape.channels()) {
+          return c.fail(Status::kModelShapes, "channel affine changes the tensor shape or has the wrong channel count");
+        }
+        if (int8) {
+          const Status st = check_int8_linear(c, p->channels(), 1u, p->channels(), p->weights_i8(), p->bias_i32(),
+                                              p->multiplier(), p->shift());
+          if (!ok(st)) {
+            return st;
+          }
+        } else if (!has_length(p->scale_f32(), p->channels()) || !has_length(p->offset_f32(), p->channels()) ||
+                   !all_finite(p->scale_f32()) || !all_finite(p->offset_f32())) {
+          return c.fail(Status::kModelParameters, "channel affine scale or offset missing, wrongly sized or not finite");
+        }
+        plan->macs += elements(out);
+        plan->parameters += 2u * p->channels();
+        in_place = true;
+        break;
+      }
       default:
         return c.fail(Status::kModelParameters, "unknown layer type");
     }

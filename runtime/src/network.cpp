@@ -40,6 +40,12 @@ bool layer_f32(const schema::Layer* layer, const schema::Shape& in, const float*
       kernels::activation_f32(p->kind(), p->alpha(), out.channels() * out.height() * out.width(), self);
       return false;
     }
+    case schema::LayerParams::ChannelAffine: {
+      const schema::ChannelAffine* p = layer->params_as_ChannelAffine();
+      kernels::channel_affine_f32(out.channels(), out.height() * out.width(), p->scale_f32()->data(),
+                                  p->offset_f32()->data(), self);
+      return false;
+    }
     default:
       return false;  // unreachable: load_model rejected other kinds
   }
@@ -75,6 +81,12 @@ bool layer_i8(const schema::Layer* layer, const schema::Shape& in, std::int32_t 
     case schema::LayerParams::Activation: {
       kernels::lookup_i8(out.channels() * out.height() * out.width(), layer->params_as_Activation()->table_i8()->data(),
                          self);
+      return false;
+    }
+    case schema::LayerParams::ChannelAffine: {
+      const schema::ChannelAffine* p = layer->params_as_ChannelAffine();
+      kernels::channel_affine_i8(out.channels(), out.height() * out.width(), zp_in, p->weights_i8()->data(),
+                                 p->bias_i32()->data(), p->multiplier()->data(), p->shift()->data(), zp_out, self);
       return false;
     }
     default:

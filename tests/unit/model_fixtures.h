@@ -79,6 +79,18 @@ inline rbd::exporter::FloatLayer pool(const char* name) {
   return l;
 }
 
+inline rbd::exporter::FloatLayer affine(WeightStream& w, std::uint32_t channels, const char* name) {
+  rbd::exporter::FloatLayer l;
+  l.type = rbd::exporter::LayerType::kChannelAffine;
+  l.name = name;
+  l.in_channels = channels;
+  for (std::uint32_t c = 0; c < channels; ++c) {
+    l.weights.push_back(1.0f + w.next(0.5f));
+    l.bias.push_back(w.next(0.2f));
+  }
+  return l;
+}
+
 inline rbd::exporter::FloatLayer upsample(const char* name) {
   rbd::exporter::FloatLayer l;
   l.type = rbd::exporter::LayerType::kUpsample;
@@ -87,7 +99,8 @@ inline rbd::exporter::FloatLayer upsample(const char* name) {
 }
 
 // The paper's encoder (BatchNorm already folded away) and a decoder from
-// 6 numbers to 3 x 28 x 28.
+// 6 numbers to 3 x 28 x 28 with one unfoldable BatchNorm (a channel affine
+// before a padded convolution), as in the trained decoder.
 inline rbd::exporter::ModelSpec paper_size_spec(std::uint64_t seed, bool with_decoder = true) {
   using rbd::exporter::FloatNetwork;
   WeightStream w(seed);
@@ -106,7 +119,7 @@ inline rbd::exporter::ModelSpec paper_size_spec(std::uint64_t seed, bool with_de
     fc3.output_view = rbd::exporter::TensorShape{32, 4, 4};
     d.layers = {dense(w, 6, 84, "dfc1"),          elu("delu1"), dense(w, 84, 120, "dfc2"), elu("delu2"), fc3,
                 elu("delu3"),                      upsample("up1"), conv(w, 32, 32, 3, 1, "dconv1"), elu("delu4"),
-                upsample("up2"),                   conv(w, 32, 16, 3, 1, "dconv2"), elu("delu5"), upsample("up3"),
+                affine(w, 32, "dbn1"),             upsample("up2"),                   conv(w, 32, 16, 3, 1, "dconv2"), elu("delu5"), upsample("up3"),
                 conv(w, 16, 3, 5, 0, "dconv3")};
     s.decoder = d;
   }

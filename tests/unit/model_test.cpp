@@ -76,6 +76,12 @@ std::vector<double> reference_forward(const FloatNetwork& net, std::vector<doubl
       case LayerType::kActivation:
         for (std::size_t k = 0; k < y.size(); ++k) y[k] = activation_value(l.activation, l.alpha, x[k]);
         break;
+      case LayerType::kChannelAffine:
+        for (std::size_t k = 0; k < y.size(); ++k) {
+          const std::size_t c = k / (o.height * o.width);
+          y[k] = x[k] * static_cast<double>(l.weights[c]) + static_cast<double>(l.bias[c]);
+        }
+        break;
     }
     x = y;
     s = o;
@@ -198,6 +204,12 @@ std::vector<std::int32_t> reference_int8(const rbd::schema::Network* net, std::v
             y[(c * o.height() + oy) * o.width() + ox] = x[(c * s.height() + oy / f) * s.width() + ox / f];
     } else if (const auto* a = l->params_as_Activation()) {
       for (std::size_t i = 0; i < y.size(); ++i) y[i] = a->table_i8()->Get(static_cast<flatbuffers::uoffset_t>(x[i] + 128));
+    } else if (const auto* f = l->params_as_ChannelAffine()) {
+      for (std::size_t i = 0; i < y.size(); ++i) {
+        const auto c = static_cast<flatbuffers::uoffset_t>(i / (o.height() * o.width()));
+        y[i] = requant(f->bias_i32()->Get(c) + static_cast<std::int64_t>(f->weights_i8()->Get(c)) * (x[i] - zp),
+                       f->multiplier()->Get(c), f->shift()->Get(c), zo);
+      }
     }
     x = y;
     s = o;
@@ -228,6 +240,26 @@ TEST(Model, Int8KernelsMatchAnIndependentIntegerReference) {
       EXPECT_EQ(z[i], expected) << "latent " << i;
     }
   }
+  // The int8 decoder, from a quantised rotation, against the same reference.
+  const rbd::Mat3 R = rbd::quat_to_matrix({0.5f, 0.5f, -0.5f, 0.5f});
+  const float cols[6] = {R.m[0][0], R.m[1][0], R.m[2][0], R.m[0][1], R.m[1][1], R.m[2][1]};
+  const rbd::schema::Quant* dq = root->decoder()->input_quant();
+  std::vector<std::int32_t> x(6);
+  for (int i = 0; i < 6; ++i) {
+    x[static_cast<std::size_t>(i)] = std::clamp(static_cast<std::int32_t>(std::lround(cols[i] / dq->scale())) + dq->zero_point(), -128, 127);
+  }
+  const std::vector<std::int32_t> ref = reference_int8(root->decoder(), x);
+  const auto* last = root->decoder()->layers()->Get(root->decoder()->layers()->size() - 1);
+  std::vector<std::uint8_t> img(28 * 28 * 3);
+  ASSERT_EQ(m.predictor.decode(R, img.data(), img.size()), rbd::Status::kOk);
+  int mismatches = 0;
+  for (std::uint32_t c = 0; c < 3; ++c)
+    for (std::uint32_t p = 0; p < 784; ++p) {
+      const float v = last->output_quant()->scale() * static_cast<float>(ref[c * 784 + p] - last->output_quant()->zero_point());
+      const long expected = std::clamp(std::lround(255.0f * v), 0L, 255L);
+      mismatches += img[p * 3 + c] != expected ? 1 : 0;
+    }
+  EXPECT_EQ(mismatches, 0);
 }
 
 TEST(Model, SizesArenaAndAccounting) {

@@ -25,6 +25,9 @@ void conv2d_f32(const Conv2dGeometry& g, const float* in, const float* w, const 
 void dense_f32(std::uint32_t n_in, std::uint32_t n_out, const float* in, const float* w, const float* b,
                float* out) noexcept;
 void activation_f32(schema::ActivationKind kind, float alpha, std::uint32_t n, float* x) noexcept;
+// x[c][p] = x[c][p] * scale[c] + offset[c], in place.
+void channel_affine_f32(std::uint32_t channels, std::uint32_t plane, const float* scale, const float* offset,
+                        float* x) noexcept;
 
 // ---- int8 ----
 // Requantisation (the only rounding of the int8 path):
@@ -36,6 +39,10 @@ void conv2d_i8(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_i
 void dense_i8(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
               const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift, std::int32_t zp_out,
               std::int8_t* out) noexcept;
+// x[c][p] = requantize(bias[c] + w[c] (x[c][p] - zp_in)), in place.
+void channel_affine_i8(std::uint32_t channels, std::uint32_t plane, std::int32_t zp_in, const std::int8_t* w,
+                       const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
+                       std::int32_t zp_out, std::int8_t* x) noexcept;
 // x[i] = table[x[i] + 128].
 void lookup_i8(std::uint32_t n, const std::int8_t* table, std::int8_t* x) noexcept;
 

@@ -69,5 +69,14 @@ void activation_f32(schema::ActivationKind kind, float alpha, std::uint32_t n, f
   }
 }
 
+void channel_affine_f32(std::uint32_t channels, std::uint32_t plane, const float* scale, const float* offset,
+                        float* x) noexcept {
+  for (std::uint32_t c = 0; c < channels; ++c) {
+    for (std::uint32_t p = 0; p < plane; ++p) {
+      x[c * plane + p] = x[c * plane + p] * scale[c] + offset[c];
+    }
+  }
+}
+
 }  // namespace kernels
 }  // namespace rbd

@@ -63,6 +63,18 @@ void dense_i8(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, st
   }
 }
 
+void channel_affine_i8(std::uint32_t channels, std::uint32_t plane, std::int32_t zp_in, const std::int8_t* w,
+                       const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
+                       std::int32_t zp_out, std::int8_t* x) noexcept {
+  for (std::uint32_t c = 0; c < channels; ++c) {
+    for (std::uint32_t p = 0; p < plane; ++p) {
+      std::int8_t& v = x[c * plane + p];
+      const std::int32_t acc = b[c] + static_cast<std::int32_t>(w[c]) * (static_cast<std::int32_t>(v) - zp_in);
+      v = requantize(acc, multiplier[c], shift[c], zp_out);
+    }
+  }
+}
+
 void lookup_i8(std::uint32_t n, const std::int8_t* table, std::int8_t* x) noexcept {
   for (std::uint32_t i = 0; i < n; ++i) {
     x[i] = table[static_cast<std::int32_t>(x[i]) + 128];
