@@ -17,6 +17,7 @@ const char* kind_name(const schema::Layer* l) {
     case schema::LayerParams::MaxPool2d: return "maxpool2d";
     case schema::LayerParams::Upsample: return "upsample";
     case schema::LayerParams::Activation: return "activation";
+    case schema::LayerParams::ChannelAffine: return "affine";
     default: return "?";
   }
 }
@@ -34,6 +35,8 @@ std::string details(const schema::Layer* l) {
     std::snprintf(buf, sizeof buf, "nearest x%u", u->factor());
   } else if (const auto* a = l->params_as_Activation()) {
     std::snprintf(buf, sizeof buf, "%s%s", schema::EnumNameActivationKind(a->kind()), a->table_i8() ? " (256-entry table)" : "");
+  } else if (const auto* f = l->params_as_ChannelAffine()) {
+    std::snprintf(buf, sizeof buf, "per-channel x*scale+offset, %u channels", f->channels());
   } else {
     buf[0] = 0;
   }
@@ -51,6 +54,9 @@ std::size_t parameter_bytes(const schema::Layer* l) {
     add(d->multiplier(), 4); add(d->shift(), 1);
   } else if (const auto* a = l->params_as_Activation()) {
     add(a->table_i8(), 1);
+  } else if (const auto* f = l->params_as_ChannelAffine()) {
+    add(f->scale_f32(), 4); add(f->offset_f32(), 4); add(f->weights_i8(), 1); add(f->bias_i32(), 4);
+    add(f->multiplier(), 4); add(f->shift(), 1);
   }
   return n;
 }
