@@ -6,3 +6,10 @@ add_library(rbd::exporter_core ALIAS rbd_exporter_core)
 target_include_directories(rbd_exporter_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(rbd_exporter_core PUBLIC rbd::runtime rbd::schema Eigen3::Eigen)
 target_compile_options(rbd_exporter_core PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra -Werror)
+
+# The checkpoint reader needs the LibTorch trainer.
+if(RBD_WITH_TORCH AND TARGET rbd::trainer)
+  add_executable(rbd-export export_main.cpp)
+  target_link_libraries(rbd-export PRIVATE rbd::exporter_core rbd::trainer CLI11::CLI11)
+  target_compile_options(rbd-export PRIVATE -Wall -Wextra)
+endif()

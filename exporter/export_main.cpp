@@ -1,0 +1,368 @@
+// rbd-export: a trained run (LibTorch checkpoint) -> float32 and int8 model
+// files for the flight runtime, with a quantisation report.
+#include <CLI/CLI.hpp>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <torch/torch.h>
+
+#include "atomic_output.h"
+#include "dataset.h"
+#include "model_builder.h"
+#include "progress.h"
+#include "rbd/network.h"
+#include "rbd/predictor.h"
+#include "rbd/so3.h"
+#include "run_io.h"
+
+namespace {
+namespace fs = std::filesystem;
+using rbd::exporter::BatchNorm;
+using rbd::exporter::FloatLayer;
+using rbd::exporter::FloatNetwork;
+using rbd::exporter::LayerType;
+
+using Params = std::map<std::string, torch::Tensor>;
+
+std::vector<float> values(const Params& p, const std::string& name) {
+  const auto it = p.find(name);
+  if (it == p.end()) {
+    throw std::runtime_error("checkpoint has no tensor '" + name + "' (not an so3 run of this trainer version?)");
+  }
+  const torch::Tensor t = it->second.detach().to(torch::kCPU, torch::kFloat32).contiguous();
+  return std::vector<float>(t.data_ptr<float>(), t.data_ptr<float>() + t.numel());
+}
+
+BatchNorm batchnorm(const Params& p, const std::string& prefix) {
+  BatchNorm bn;
+  for (auto [field, dst] : {std::pair{"weight", &bn.gamma}, std::pair{"bias", &bn.beta},
+                            std::pair{"running_mean", &bn.mean}, std::pair{"running_var", &bn.var}}) {
+    const std::vector<float> v = values(p, prefix + "." + field);
+    dst->assign(v.begin(), v.end());
+  }
+  bn.eps = 1e-5;  // LibTorch's default, which the trainer uses
+  return bn;
+}
+
+FloatLayer conv(const Params& p, const std::string& prefix, std::uint32_t in, std::uint32_t out, std::uint32_t pad) {
+  FloatLayer l;
+  l.type = LayerType::kConv2d;
+  l.name = prefix;
+  l.in_channels = in;
+  l.out_channels = out;
+  l.kernel = 3;
+  l.padding = pad;
+  l.weights = values(p, prefix + ".weight");
+  l.bias = values(p, prefix + ".bias");
+  return l;
+}
+
+FloatLayer dense(const Params& p, const std::string& prefix, std::uint32_t in, std::uint32_t out) {
+  FloatLayer l;
+  l.type = LayerType::kDense;
+  l.name = prefix;
+  l.in_features = in;
+  l.out_features = out;
+  l.weights = values(p, prefix + ".weight");
+  l.bias = values(p, prefix + ".bias");
+  return l;
+}
+
+FloatLayer op(LayerType type, const std::string& name) {
+  FloatLayer l;
+  l.type = type;
+  l.name = name;
+  if (type == LayerType::kActivation) {
+    l.activation = rbd::exporter::Activation::kElu;
+  }
+  return l;
+}
+
+// The trainer's networks (host_trainer/trainer/models.cpp) as runtime
+// layers, with each BatchNorm folded into the next linear layer where that
+// is exact and kept as a channel affine where it is not.
+FloatNetwork encoder_network(const Params& p) {
+  FloatLayer conv3 = conv(p, "encoder.conv3", 16, 32, 0);
+  rbd::exporter::fold_batchnorm_into_next(batchnorm(p, "encoder.bn1"), 144, &conv3);  // after pool, unpadded conv
+  FloatLayer dense1 = dense(p, "encoder.dense1", 512, 120);
+  rbd::exporter::fold_batchnorm_into_next(batchnorm(p, "encoder.bn2"), 16, &dense1);  // 32 x 4 x 4 flattened
+  FloatLayer dense2 = dense(p, "encoder.dense2", 120, 84);
+  rbd::exporter::fold_batchnorm_into_next(batchnorm(p, "encoder.bn3"), 1, &dense2);
+  FloatNetwork n;
+  n.input = {3, 28, 28};
+  n.layers = {conv(p, "encoder.conv1", 3, 16, 0), op(LayerType::kActivation, "elu1"),
+              conv(p, "encoder.conv2", 16, 16, 0), op(LayerType::kActivation, "elu2"),
+              op(LayerType::kMaxPool2d, "pool1"),   conv3,
+              op(LayerType::kActivation, "elu3"),   conv(p, "encoder.conv4", 32, 32, 0),
+              op(LayerType::kActivation, "elu4"),   op(LayerType::kMaxPool2d, "pool2"),
+              dense1,                               op(LayerType::kActivation, "elu5"),
+              dense2,                               op(LayerType::kActivation, "elu6"),
+              dense(p, "encoder.dense3", 84, 6)};
+  return n;
+}
+
+FloatNetwork decoder_network(const Params& p) {
+  FloatLayer dense3 = dense(p, "decoder.dense3", 120, 512);
+  dense3.output_view = rbd::exporter::TensorShape{32, 4, 4};
+  FloatLayer conv3 = conv(p, "decoder.conv3", 16, 16, 0);
+  // bn2 -> up-sampling -> unpadded conv3: exact to fold (up-sampling copies values).
+  rbd::exporter::fold_batchnorm_into_next(batchnorm(p, "decoder.bn2"), 0, &conv3);
+  FloatNetwork n;
+  n.input = {6, 1, 1};
+  n.layers = {dense(p, "decoder.dense1", 6, 84),
+              op(LayerType::kActivation, "elu1"),
+              dense(p, "decoder.dense2", 84, 120),
+              op(LayerType::kActivation, "elu2"),
+              dense3,
+              op(LayerType::kActivation, "elu3"),
+              op(LayerType::kUpsample, "up1"),
+              conv(p, "decoder.conv1", 32, 32, 1),
+              op(LayerType::kActivation, "elu4"),
+              // bn1 -> up-sampling -> conv2 with zero padding: not foldable.
+              rbd::exporter::batchnorm_as_affine(batchnorm(p, "decoder.bn1"), "bn1"),
+              op(LayerType::kUpsample, "up2"),
+              conv(p, "decoder.conv2", 32, 16, 1),
+              op(LayerType::kActivation, "elu5"),
+              op(LayerType::kUpsample, "up3"),
+              conv3,
+              op(LayerType::kActivation, "elu6"),
+              conv(p, "decoder.conv4", 16, 3, 0)};
+  return n;
+}
+
+std::string fnv1a_files(const std::string& dir) {
+  std::uint64_t h = 0xcbf29ce484222325ull;
+  for (const char* f : {"meta.json", "images.npy", "quat.npy", "pi.npy", "omega.npy"}) {
+    std::ifstream in(dir + "/" + f, std::ios::binary);
+    std::vector<char> buf(1 << 20);
+    while (in) {
+      in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+      for (std::streamsize i = 0; i < in.gcount(); ++i) {
+        h ^= static_cast<unsigned char>(buf[static_cast<std::size_t>(i)]);
+        h *= 0x100000001b3ull;
+      }
+    }
+  }
+  char out[32];
+  std::snprintf(out, sizeof out, "fnv1a64:%016llx", static_cast<unsigned long long>(h));
+  return out;
+}
+
+struct RuntimeModel {
+  std::vector<std::uint32_t> words;
+  rbd::Model model{};
+  std::vector<std::uint32_t> arena;
+  rbd::Predictor predictor;
+  explicit RuntimeModel(const std::string& bytes) : words((bytes.size() + 3) / 4) {
+    std::memcpy(words.data(), bytes.data(), bytes.size());
+    rbd::ModelCheck why{};
+    if (rbd::load_model(reinterpret_cast<const std::uint8_t*>(words.data()), bytes.size(), &model, &why) !=
+        rbd::Status::kOk) {
+      throw std::runtime_error(std::string("exported model does not verify: ") + why.reason);
+    }
+    arena.resize(rbd::required_arena_bytes(model) / 4 + 1);
+    if (predictor.init(model, arena.data(), arena.size() * 4) != rbd::Status::kOk) {
+      throw std::runtime_error("predictor init failed");
+    }
+  }
+};
+
+Eigen::Matrix3d to_eigen(const rbd::Mat3& m) {
+  Eigen::Matrix3d e;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) e(r, c) = static_cast<double>(m.m[r][c]);
+  return e;
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+// Mean pixel MSE of frames 2 .. horizon + 1 predicted by the runtime from frames 0 and 1.
+double runtime_rollout_mse(RuntimeModel& rt, const rbd::trainer::Dataset& data, std::int64_t k, std::int64_t horizon) {
+  const std::size_t bytes = static_cast<std::size_t>(data.image_bytes());
+  rbd::EstimatedState s{};
+  if (rt.predictor.estimate_state(data.image(k, 0), data.image(k, 1), bytes, &s) != rbd::Status::kOk) {
+    return 1.0;  // a degenerate encoding scores as a blank miss
+  }
+  std::vector<rbd::RigidBodyState> future(static_cast<std::size_t>(horizon + 1));
+  if (rt.predictor.rollout(s.state(), static_cast<std::uint32_t>(horizon + 1), future.data(),
+                           static_cast<std::uint32_t>(horizon + 1)) != rbd::Status::kOk) {
+    return 1.0;
+  }
+  std::vector<std::uint8_t> img(bytes);
+  double sum = 0.0;
+  for (std::int64_t t = 2; t <= horizon + 1; ++t) {
+    (void)rt.predictor.decode(rbd::quat_to_matrix(future[static_cast<std::size_t>(t - 1)].inertial_q_body), img.data(),
+                              bytes);
+    const std::uint8_t* truth = data.image(k, t);
+    double e = 0.0;
+    for (std::size_t i = 0; i < bytes; ++i) {
+      const double d = (static_cast<double>(img[i]) - static_cast<double>(truth[i])) / 255.0;
+      e += d * d;
+    }
+    sum += e / static_cast<double>(bytes);
+  }
+  return sum / static_cast<double>(horizon);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "Export a trained so3 run to the flight runtime: folds BatchNorm, writes OUT.f32.rbdm, calibrates\n"
+      "activation ranges on training frames with the runtime's float kernels, quantises to int8\n"
+      "(OUT.int8.rbdm) and writes OUT.report.json: LibTorch vs runtime float agreement, float vs int8\n"
+      "latent attitude difference and the 30-step pixel MSE of both on test trajectories."};
+  std::string run_dir, out, checkpoint = "best";
+  int calib_frames = 512;
+  int report_trajectories = 100;
+  std::int64_t horizon = 30;
+  int threads = 2;
+  app.add_option("--run", run_dir, "run directory of rbd-train")->required();
+  app.add_option("--checkpoint", checkpoint, "best or last")->check(CLI::IsMember({"best", "last"}))->capture_default_str();
+  app.add_option("--out", out, "output path prefix, e.g. models/prism")->required();
+  app.add_option("--calib-frames", calib_frames, "training frames for calibration")->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  app.add_option("--report-trajectories", report_trajectories, "test trajectories scored in the report")
+      ->check(CLI::Range(1, 100000))->capture_default_str();
+  app.add_option("--horizon", horizon, "predicted frames scored (frames 2 .. horizon + 1)")->capture_default_str();
+  app.add_option("--threads", threads, "LibTorch threads")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  try {
+    torch::set_num_threads(threads);
+    torch::NoGradGuard no_grad;
+    const auto start = std::chrono::steady_clock::now();
+    const rbd::trainer::RunConfig cfg = rbd::trainer::read_run_config(run_dir);
+    if (cfg.model != rbd::trainer::ModelKind::kSo3) {
+      throw std::runtime_error(run_dir + ": only so3 runs can be exported (the runtime predicts with the learned J)");
+    }
+    const std::string ckpt = run_dir + "/checkpoint_" + checkpoint + ".pt";
+    auto model = rbd::trainer::load_model(cfg, ckpt, torch::kCPU);
+    model->eval();
+    Params params;
+    for (const auto& kv : model->named_parameters()) params[kv.key()] = kv.value();
+    for (const auto& kv : model->named_buffers()) params[kv.key()] = kv.value();
+
+    const rbd::trainer::Dataset data(cfg.data_dir);
+    std::ifstream split_in(run_dir + "/split.json");
+    if (!split_in) throw std::runtime_error(run_dir + "/split.json: missing");
+    const rbd::trainer::Split split = rbd::trainer::split_from_json(nlohmann::json::parse(split_in));
+
+    rbd::exporter::ModelSpec spec;
+    spec.encoder = encoder_network(params);
+    spec.decoder = decoder_network(params);
+    const torch::Tensor J = model->inertia().to(torch::kCPU, torch::kFloat64).contiguous();
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) spec.J(r, c) = J[r][c].item<double>();
+    spec.dt = cfg.dt;
+    spec.substeps = static_cast<std::uint32_t>(cfg.substeps);
+    spec.body = data.meta().body;
+    spec.dataset = cfg.data_dir;
+    spec.dataset_hash = fnv1a_files(cfg.data_dir);
+    spec.run = fs::path(run_dir).filename().string();
+    spec.checkpoint = checkpoint;
+    const std::string f32 = rbd::exporter::build_f32_model(spec);
+
+    // Calibration frames: spread evenly over the training trajectories and times.
+    std::vector<std::vector<std::uint8_t>> calib;
+    const std::size_t bytes = static_cast<std::size_t>(data.image_bytes());
+    for (int i = 0; i < calib_frames; ++i) {
+      const std::int64_t k = split.train[static_cast<std::size_t>(i) % split.train.size()];
+      const std::int64_t t = (static_cast<std::int64_t>(i) * 7) % data.frames();
+      calib.emplace_back(data.image(k, t), data.image(k, t) + bytes);
+    }
+    const rbd::exporter::Calibration cal = rbd::exporter::calibrate(f32, calib);
+    const std::string i8 = rbd::exporter::build_int8_model(spec, cal);
+
+    // Report on test trajectories.
+    RuntimeModel rt32(f32), rt8(i8);
+    const std::int64_t n_report = std::min<std::int64_t>(report_trajectories, static_cast<std::int64_t>(split.test.size()));
+    horizon = std::min<std::int64_t>(horizon, data.frames() - 2);
+    double max_R_diff = 0.0, max_decoder_diff = 0.0;
+    std::vector<double> angle_deg, mse32, mse8;
+    rbd::host::ProgressBar bar("report", n_report);
+    for (std::int64_t j = 0; j < n_report; ++j) {
+      const std::int64_t k = split.test[static_cast<std::size_t>(j)];
+      const torch::Tensor frames = rbd::trainer::load_frames(data, {{k, 0}}, data.frames(), torch::kCPU)[0];
+      const torch::Tensor R_torch = model->encode(frames).contiguous();
+      const torch::Tensor img_torch = model->decode(R_torch).contiguous();
+      for (std::int64_t t = 0; t < data.frames(); t += 5) {
+        rbd::Mat3 R32{}, R8{};
+        const rbd::Status s32 = rt32.predictor.encode(data.image(k, t), bytes, &R32);
+        const rbd::Status s8 = rt8.predictor.encode(data.image(k, t), bytes, &R8);
+        if (s32 != rbd::Status::kOk || s8 != rbd::Status::kOk) continue;
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 3; ++c)
+            max_R_diff = std::max(max_R_diff, std::fabs(static_cast<double>(R32.m[r][c]) - R_torch[t][r][c].item<double>()));
+        angle_deg.push_back(Eigen::AngleAxisd(to_eigen(R32).transpose() * to_eigen(R8)).angle() * 180.0 / M_PI);
+        // Decoder, float: the runtime's network output against LibTorch's, from LibTorch's rotation.
+        std::vector<float> buf0(rt32.model.decoder.buffer_elements[0] + 16), buf1(rt32.model.decoder.buffer_elements[1] + 16);
+        for (int c = 0; c < 2; ++c)
+          for (int r = 0; r < 3; ++r) buf0[static_cast<std::size_t>(3 * c + r)] = R_torch[t][r][c].item<float>();
+        void* const buffers[2] = {buf0.data(), buf1.data()};
+        const void* outp = nullptr;
+        (void)rbd::run_network(rt32.model, rbd::NetworkId::kDecoder, buffers, &outp);
+        const float* y = static_cast<const float*>(outp);
+        const torch::Tensor ref = img_torch[t].flatten();
+        const float* r = ref.data_ptr<float>();
+        for (std::int64_t i = 0; i < ref.numel(); ++i) max_decoder_diff = std::max(max_decoder_diff, std::fabs(static_cast<double>(y[i] - r[i])));
+      }
+      mse32.push_back(1e3 * runtime_rollout_mse(rt32, data, k, horizon));
+      mse8.push_back(1e3 * runtime_rollout_mse(rt8, data, k, horizon));
+      bar.update(j + 1);
+    }
+    bar.finish();
+    auto mean_std = [](const std::vector<double>& v) {
+      double m = 0.0, s = 0.0;
+      for (double x : v) m += x / static_cast<double>(v.size());
+      for (double x : v) s += (x - m) * (x - m) / static_cast<double>(v.size());
+      return std::pair{m, std::sqrt(s)};
+    };
+    const auto [m32, s32] = mean_std(mse32);
+    const auto [m8, s8] = mean_std(mse8);
+    nlohmann::json report;
+    report["run"] = run_dir;
+    report["checkpoint"] = checkpoint;
+    report["dataset"] = cfg.data_dir;
+    report["dataset_hash"] = spec.dataset_hash;
+    report["files"] = {{"f32", out + ".f32.rbdm"}, {"int8", out + ".int8.rbdm"}, {"f32_bytes", f32.size()},
+                       {"int8_bytes", i8.size()}, {"int8_over_f32", static_cast<double>(i8.size()) / static_cast<double>(f32.size())}};
+    report["arena_bytes"] = {{"f32", rbd::required_arena_bytes(rt32.model)}, {"int8", rbd::required_arena_bytes(rt8.model)}};
+    report["calibration"] = {{"frames", cal.frames}, {"method", "min/max per tensor over training frames, widened to include 0"}};
+    report["libtorch_vs_runtime_f32"] = {{"max_abs_R_entry_difference", max_R_diff},
+                                         {"max_abs_decoder_output_difference", max_decoder_diff}};
+    report["int8_vs_f32_latent_attitude_deg"] = {{"median", median(angle_deg)},
+                                                 {"max", angle_deg.empty() ? 0.0 : *std::max_element(angle_deg.begin(), angle_deg.end())},
+                                                 {"frames", angle_deg.size()}};
+    report["pixel_mse_x1e3"] = {{"horizon", horizon}, {"trajectories", n_report},
+                                {"f32", {{"mean", m32}, {"std", s32}}}, {"int8", {{"mean", m8}, {"std", s8}}},
+                                {"int8_over_f32", m32 > 0 ? m8 / m32 : 0.0}};
+    report["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (!fs::path(out).parent_path().empty()) fs::create_directories(fs::path(out).parent_path());
+    rbd::host::write_file_atomic(out + ".f32.rbdm", f32);
+    rbd::host::write_file_atomic(out + ".int8.rbdm", i8);
+    rbd::host::write_file_atomic(out + ".report.json", report.dump(2) + "\n");
+    std::printf("wrote %s.f32.rbdm (%zu bytes), %s.int8.rbdm (%zu bytes, %.1f%%), %s.report.json\n", out.c_str(), f32.size(),
+                out.c_str(), i8.size(), 100.0 * static_cast<double>(i8.size()) / static_cast<double>(f32.size()), out.c_str());
+    std::printf("LibTorch vs runtime float32: max |R| difference %.2e, max decoder output difference %.2e\n", max_R_diff,
+                max_decoder_diff);
+    std::printf("int8 vs float32 latent attitude: median %.3f deg, max %.3f deg over %zu test frames\n",
+                median(angle_deg), report["int8_vs_f32_latent_attitude_deg"]["max"].get<double>(), angle_deg.size());
+    std::printf("%lld-step pixel MSE x1e3 on %lld test trajectories (runtime): float32 %.3f +- %.3f, int8 %.3f +- %.3f\n",
+                static_cast<long long>(horizon), static_cast<long long>(n_report), m32, s32, m8, s8);
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "rbd-export: %s\n", e.what());
+    return 1;
+  }
+}
