@@ -25,14 +25,17 @@ include(RbdFlightFlags)
 
 add_subdirectory(runtime)
 
+if(RBD_WITH_TORCH)
+  if(NOT RBD_BUILD_HOST_TOOLS)
+    message(FATAL_ERROR "RBD_WITH_TORCH=ON needs RBD_BUILD_HOST_TOOLS=ON (the trainer is a host tool)")
+  endif()
+  find_package(Torch REQUIRED)
+  message(STATUS "rbd: LibTorch ${Torch_VERSION} found")
+endif()
+
 if(RBD_BUILD_HOST_TOOLS)
   add_subdirectory(host_trainer)
   add_subdirectory(tools)
-endif()
-
-if(RBD_WITH_TORCH)
-  find_package(Torch REQUIRED)
-  message(STATUS "rbd: LibTorch ${Torch_VERSION} found")
 endif()
 
 if(RBD_BUILD_TESTS)

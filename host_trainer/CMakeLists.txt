@@ -1,3 +1,6 @@
 # Host side: shared helpers and the dataset generator (Eigen, OpenCV); the
 # LibTorch trainer joins when RBD_WITH_TORCH is ON.
 add_subdirectory(common)
+if(RBD_WITH_TORCH)
+  add_subdirectory(trainer)
+endif()

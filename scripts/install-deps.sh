@@ -19,6 +19,9 @@ PACKAGES=(
   libgtest-dev        # unit tests
   libeigen3-dev       # double-precision reference math (tests, data generation)
   libcli11-dev        # command lines of the host tools
+  libtorch-dev        # LibTorch (C++ PyTorch): the trainer's networks, autograd, optimiser
+  libopencv-dev       # image strips and error plots of the trainer's evaluation (PNG)
+  nlohmann-json3-dev  # JSON: dataset meta.json, run configs, metrics, evaluation reports
 )
 
 package_names() { printf '%s\n' "${PACKAGES[@]}"; }

@@ -30,6 +30,17 @@ if(RBD_BUILD_HOST_TOOLS)
   rbd_host_test(host_io_test)
 endif()
 
+# The LibTorch trainer (label "unit"; the tests pin LibTorch to one thread).
+if(RBD_WITH_TORCH)
+  function(rbd_trainer_test name)
+    rbd_host_test(${name} ${ARGN})
+    target_link_libraries(${name} PRIVATE rbd::trainer)
+  endfunction()
+  rbd_trainer_test(trainer_so3_test)
+  rbd_trainer_test(trainer_data_test)
+  rbd_trainer_test(trainer_training_test)
+endif()
+
 # The flight library must reference no heap, exception or libm transcendental
 # symbol. The check runs on the real archive, and on a deliberately bad
 # archive that it must reject (so a broken check cannot pass silently).

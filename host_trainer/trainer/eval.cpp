@@ -1,0 +1,262 @@
+#include "eval.h"
+
+#include <torch/torch.h>
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include "alignment.h"
+#include "atomic_output.h"
+#include "dataset.h"
+#include "figures.h"
+#include "progress.h"
+#include "run_io.h"
+
+namespace rbd::trainer {
+namespace fs = std::filesystem;
+using nlohmann::json;
+using torch::Tensor;
+
+namespace {
+
+std::vector<Eigen::Matrix3d> to_matrices(const Tensor& R) {  // (..., 3, 3)
+  const Tensor c = R.detach().to(torch::kCPU).to(torch::kFloat64).reshape({-1, 9}).contiguous();
+  std::vector<Eigen::Matrix3d> out(static_cast<std::size_t>(c.size(0)));
+  const double* p = c.data_ptr<double>();
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) out[i](r, k) = p[9 * i + 3 * static_cast<std::size_t>(r) + static_cast<std::size_t>(k)];
+  }
+  return out;
+}
+
+std::vector<std::uint8_t> to_rgb8(const Tensor& image) {  // (3, H, W) in [0,1]
+  const Tensor c = (image.detach().to(torch::kCPU).clamp(0.0, 1.0) * 255.0).round().to(torch::kUInt8).permute({1, 2, 0}).contiguous();
+  return std::vector<std::uint8_t>(c.data_ptr<std::uint8_t>(), c.data_ptr<std::uint8_t>() + c.numel());
+}
+
+void mean_std(const std::vector<double>& v, double* mean, double* std_dev) {
+  double s = 0.0;
+  for (double x : v) s += x;
+  *mean = v.empty() ? 0.0 : s / static_cast<double>(v.size());
+  double q = 0.0;
+  for (double x : v) q += (x - *mean) * (x - *mean);
+  *std_dev = v.empty() ? 0.0 : std::sqrt(q / static_cast<double>(v.size()));
+}
+
+constexpr double kRadToDeg = 57.29577951308232;
+
+}  // namespace
+
+EvalReport run_evaluation(const EvalOptions& o) {
+  if (o.run_dir.empty()) throw std::runtime_error("--run is required");
+  if (o.horizon < 1) throw std::runtime_error("--horizon must be >= 1");
+  if (o.batch < 1) throw std::runtime_error("--batch must be >= 1");
+  if (o.checkpoint != "best" && o.checkpoint != "last") throw std::runtime_error("--checkpoint must be best or last");
+  const torch::Device device = parse_device(o.device);
+  if (o.threads > 0) torch::set_num_threads(o.threads);
+
+  const RunConfig config = read_run_config(o.run_dir);
+  const std::string data_dir = o.data_dir.empty() ? config.data_dir : o.data_dir;
+  const Dataset data(data_dir);
+  const json& run_ds = config.json.at("dataset");
+  if (run_ds.at("n").get<std::int64_t>() != data.meta().n || run_ds.at("steps").get<std::int64_t>() != data.meta().steps ||
+      run_ds.at("dt").get<double>() != data.meta().dt) {
+    throw std::runtime_error(data_dir + ": not the dataset the run was trained on (n, steps or dt differ)");
+  }
+  const std::int64_t n_frames = o.horizon + 2;
+  if (n_frames > data.frames()) {
+    throw std::runtime_error("--horizon " + std::to_string(o.horizon) + " needs " + std::to_string(n_frames) +
+                             " frames per trajectory, the dataset has " + std::to_string(data.frames()));
+  }
+  std::ifstream split_in(o.run_dir + "/split.json");
+  if (!split_in) throw std::runtime_error(o.run_dir + "/split.json: missing");
+  const Split split = split_from_json(json::parse(split_in));
+  const std::vector<std::int64_t>& trajectories = split_part(split, o.split);
+  if (trajectories.empty()) throw std::runtime_error("split '" + o.split + "' is empty");
+
+  const std::string checkpoint = o.run_dir + "/checkpoint_" + o.checkpoint + ".pt";
+  const auto model = load_model(config, checkpoint, device);
+  model->eval();
+  torch::NoGradGuard no_grad;
+
+  const std::int64_t H = o.horizon;
+  std::vector<double> per_traj;                                  // mean over t of the MSE
+  std::vector<std::vector<double>> per_step(static_cast<std::size_t>(H));
+  double ae_sum = 0.0;
+  std::vector<Eigen::Matrix3d> latent_ae, truth_ae, latent_pred, truth_pred;
+  std::vector<std::vector<std::vector<std::uint8_t>>> strip(3);
+  std::vector<std::int64_t> strip_t;
+  {
+    strip_t = {0, 1};
+    const std::int64_t shown = std::min<std::int64_t>(H, 14);
+    for (std::int64_t i = 0; i < shown; ++i) strip_t.push_back(2 + (shown == 1 ? 0 : i * (H - 1) / (shown - 1)));
+  }
+
+  rbd::host::ProgressBar bar("eval " + o.split, static_cast<std::int64_t>(trajectories.size()));
+  for (std::size_t i0 = 0; i0 < trajectories.size(); i0 += static_cast<std::size_t>(o.batch)) {
+    const std::size_t i1 = std::min(trajectories.size(), i0 + static_cast<std::size_t>(o.batch));
+    std::vector<std::pair<std::int64_t, std::int64_t>> starts;
+    for (std::size_t i = i0; i < i1; ++i) starts.emplace_back(trajectories[i], 0);
+    const std::int64_t B = static_cast<std::int64_t>(starts.size());
+    const Tensor frames = load_frames(data, starts, n_frames, device);  // (B, H+2, 3, h, w)
+    const Tensor R_ae = model->encode(frames.flatten(0, 1)).view({B, n_frames, 3, 3});
+    // Autoregressive rollout from the two given frames; t = 1 .. H+1, scored from t = 2.
+    const Tensor R_pred = model->predict(R_ae.select(1, 0), R_ae.select(1, 1), H + 1).inertial_R_body.narrow(1, 1, H);
+    const Tensor pred = model->decode(R_pred.flatten(0, 1)).clamp(0.0, 1.0).view({B, H, 3, 28, 28});
+    const Tensor target = frames.narrow(1, 2, H);
+    const Tensor mse = (pred - target).pow(2).mean({2, 3, 4}).to(torch::kCPU).to(torch::kFloat64).contiguous();
+    const Tensor recon =
+        model->decode(R_ae.narrow(1, 2, H).flatten(0, 1)).clamp(0.0, 1.0).view({B, H, 3, 28, 28});
+    ae_sum += (recon - target).pow(2).mean({2, 3, 4}).sum().item<double>();
+    const double* m = mse.data_ptr<double>();
+    for (std::int64_t b = 0; b < B; ++b) {
+      double s = 0.0;
+      for (std::int64_t j = 0; j < H; ++j) {
+        s += m[b * H + j];
+        per_step[static_cast<std::size_t>(j)].push_back(m[b * H + j]);
+      }
+      per_traj.push_back(s / static_cast<double>(H));
+    }
+    // Latent attitudes against the truth.
+    const auto ae = to_matrices(R_ae);
+    const auto pr = to_matrices(R_pred);
+    latent_ae.insert(latent_ae.end(), ae.begin(), ae.end());
+    latent_pred.insert(latent_pred.end(), pr.begin(), pr.end());
+    for (const auto& [k, t0] : starts) {
+      for (std::int64_t t = 0; t < n_frames; ++t) {
+        const Eigen::Matrix3d R = quat_to_matrix_d(data.inertial_q_body(k, t));
+        truth_ae.push_back(R);
+        if (t >= 2) truth_pred.push_back(R);
+      }
+    }
+    if (i0 == 0) {  // image strip of the first trajectory
+      for (std::int64_t t : strip_t) {
+        strip[0].push_back(to_rgb8(frames[0][t]));
+        strip[1].push_back(t >= 2 ? to_rgb8(pred[0][t - 2]) : std::vector<std::uint8_t>());
+        strip[2].push_back(to_rgb8(model->decode(R_ae[0][t].unsqueeze(0)).squeeze(0)));
+      }
+    }
+    bar.update(static_cast<std::int64_t>(i1));
+  }
+  bar.finish();
+
+  EvalReport r;
+  r.split = o.split;
+  r.horizon = H;
+  r.trajectories = static_cast<std::int64_t>(per_traj.size());
+  mean_std(per_traj, &r.pixel_mse_x1e3_mean, &r.pixel_mse_x1e3_std);
+  r.pixel_mse_x1e3_mean *= 1e3;
+  r.pixel_mse_x1e3_std *= 1e3;
+  for (const auto& v : per_step) {
+    double mean = 0, sd = 0;
+    mean_std(v, &mean, &sd);
+    r.per_step_mean_x1e3.push_back(mean * 1e3);
+    r.per_step_std_x1e3.push_back(sd * 1e3);
+  }
+  r.ae_pixel_mse_x1e3 = 1e3 * ae_sum / static_cast<double>(per_traj.size() * static_cast<std::size_t>(H));
+
+  const AttitudeAlignment alignment = align_attitudes(latent_ae, truth_ae);
+  r.latent_encoder_error_deg_mean = alignment.mean_rad * kRadToDeg;
+  r.latent_encoder_error_deg_max = alignment.max_rad * kRadToDeg;
+  const std::vector<double> pred_err = aligned_angle_errors(alignment, latent_pred, truth_pred);
+  r.latent_prediction_error_deg_mean.assign(static_cast<std::size_t>(H), 0.0);
+  for (std::size_t i = 0; i < pred_err.size(); ++i) {
+    r.latent_prediction_error_deg_mean[i % static_cast<std::size_t>(H)] += pred_err[i] * kRadToDeg / static_cast<double>(r.trajectories);
+  }
+
+  json moments = nullptr;
+  const Tensor J_learned = model->inertia();
+  if (J_learned.defined()) {
+    r.has_inertia = true;
+    const Tensor Jc = J_learned.detach().to(torch::kCPU).to(torch::kFloat64).contiguous();
+    Eigen::Matrix3d Jl, Jt;
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) {
+        Jl(a, b) = Jc[a][b].item<double>();
+        Jt(a, b) = data.meta().J[static_cast<std::size_t>(3 * a + b)];
+      }
+    r.learned_moments = normalized_principal_moments(Jl);
+    r.true_moments = normalized_principal_moments(Jt);
+    for (int i = 0; i < 3; ++i) {
+      r.moments_rel_error[static_cast<std::size_t>(i)] =
+          std::abs(r.learned_moments[static_cast<std::size_t>(i)] - r.true_moments[static_cast<std::size_t>(i)]) /
+          r.true_moments[static_cast<std::size_t>(i)];
+      r.moments_max_rel_error = std::max(r.moments_max_rel_error, r.moments_rel_error[static_cast<std::size_t>(i)]);
+    }
+    moments = {{"learned", r.learned_moments},
+               {"true", r.true_moments},
+               {"rel_error", r.moments_rel_error},
+               {"max_rel_error", r.moments_max_rel_error},
+               {"definition", "eigenvalues of J, ascending, divided by the largest"}};
+  }
+
+  // Outputs.
+  r.out_dir = o.out_dir.empty() ? o.run_dir + "/eval-" + o.split + "-h" + std::to_string(H) : o.out_dir;
+  fs::create_directories(r.out_dir);
+  std::vector<int> steps;
+  for (std::int64_t j = 0; j < H; ++j) steps.push_back(static_cast<int>(j + 2));
+  std::ostringstream csv;
+  csv << "t,pixel_mse_x1e3_mean,pixel_mse_x1e3_std,latent_prediction_error_deg_mean\n";
+  for (std::int64_t j = 0; j < H; ++j) {
+    const auto u = static_cast<std::size_t>(j);
+    csv << steps[u] << "," << r.per_step_mean_x1e3[u] << "," << r.per_step_std_x1e3[u] << ","
+        << r.latent_prediction_error_deg_mean[u] << "\n";
+  }
+  rbd::host::write_file_atomic(r.out_dir + "/per_step.csv", csv.str());
+  write_error_plot_png(r.out_dir + "/per_step_mse.png", steps, r.per_step_mean_x1e3, r.per_step_std_x1e3,
+                       config.json.at("model").get<std::string>() + " model, " + o.split + " split (" +
+                           std::to_string(r.trajectories) + " trajectories): pixel MSE x1e3, mean +- std",
+                       "pixel MSE x1e3");
+  write_image_strip_png(r.out_dir + "/strip.png", strip, {"truth", "predicted", "autoenc."}, 28, 28, 3);
+
+  json step_json = {{"t", steps}, {"mean", r.per_step_mean_x1e3}, {"std", r.per_step_std_x1e3}};
+  json strip_json = strip_t;
+  json report = {
+      {"split", o.split},
+      {"horizon", H},
+      {"trajectories", r.trajectories},
+      {"model", config.json.at("model")},
+      {"run", o.run_dir},
+      {"checkpoint", o.checkpoint},
+      {"data", data_dir},
+      {"pixel_mse_x1e3", {{"mean", r.pixel_mse_x1e3_mean}, {"std", r.pixel_mse_x1e3_std}}},
+      {"per_step_pixel_mse_x1e3", step_json},
+      {"autoencoder_pixel_mse_x1e3", r.ae_pixel_mse_x1e3},
+      {"principal_moments", moments},
+      {"latent_attitude_error_deg",
+       {{"encoder", {{"mean", r.latent_encoder_error_deg_mean},
+                     {"median", alignment.median_rad * kRadToDeg},
+                     {"max", r.latent_encoder_error_deg_max}}},
+        {"prediction_mean_per_step", r.latent_prediction_error_deg_mean},
+        {"alignment", "latent ~ A truth C^T, least squares over all encoded frames of the split"}}},
+      {"strip_frames", strip_json},
+      {"definition", "docs/evaluation.md"}};
+  const std::string text = report.dump(2) + "\n";
+  rbd::host::write_file_atomic(r.out_dir + "/report.json", text);
+  if (!o.json_path.empty()) rbd::host::write_file_atomic(o.json_path, text);
+
+  std::printf("rbd-eval: %s model, %s split, %lld trajectories, horizon %lld (frames 2..%lld from frames 0, 1)\n",
+              config.json.at("model").get<std::string>().c_str(), o.split.c_str(),
+              static_cast<long long>(r.trajectories), static_cast<long long>(H), static_cast<long long>(H + 1));
+  std::printf("  pixel MSE x1e3 (prediction):     %.3f +- %.3f\n", r.pixel_mse_x1e3_mean, r.pixel_mse_x1e3_std);
+  std::printf("  pixel MSE x1e3 (autoencoder):    %.3f\n", r.ae_pixel_mse_x1e3);
+  std::printf("  latent attitude error (encoder): mean %.2f deg, max %.2f deg; prediction at t=%lld: %.2f deg\n",
+              r.latent_encoder_error_deg_mean, r.latent_encoder_error_deg_max, static_cast<long long>(H + 1),
+              r.latent_prediction_error_deg_mean.back());
+  if (r.has_inertia) {
+    std::printf("  principal moments (normalised):  learned %.4f %.4f %.4f | true %.4f %.4f %.4f | max rel. error %.3f\n",
+                r.learned_moments[0], r.learned_moments[1], r.learned_moments[2], r.true_moments[0], r.true_moments[1],
+                r.true_moments[2], r.moments_max_rel_error);
+  }
+  std::printf("  written: %s/{report.json, per_step.csv, per_step_mse.png, strip.png}\n", r.out_dir.c_str());
+  return r;
+}
+
+}  // namespace rbd::trainer

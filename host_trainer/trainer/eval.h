@@ -1,0 +1,45 @@
+// Evaluation of a trained run (docs/evaluation.md): autoregressive
+// prediction from the first two frames of every trajectory of a split, pixel
+// MSE per step and per trajectory, figures, the learned J against the true
+// one, and the latent attitude error. Torch-free interface.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace rbd::trainer {
+
+struct EvalOptions {
+  std::string run_dir;
+  std::string split = "test";        // train | val | test
+  std::int64_t horizon = 30;         // predicted frames scored: t = 2 .. horizon + 1
+  std::string checkpoint = "best";   // best | last
+  std::string json_path;             // optional extra copy of the report
+  std::string out_dir;               // default <run>/eval-<split>-h<horizon>
+  std::string data_dir;              // default: the run's dataset
+  int threads = 0;
+  std::string device = "cpu";
+  std::int64_t batch = 64;
+  bool progress = true;
+};
+
+struct EvalReport {
+  std::string split;
+  std::int64_t horizon = 0;
+  std::int64_t trajectories = 0;
+  double pixel_mse_x1e3_mean = 0.0, pixel_mse_x1e3_std = 0.0;
+  std::vector<double> per_step_mean_x1e3, per_step_std_x1e3;  // t = 2 .. horizon + 1
+  double ae_pixel_mse_x1e3 = 0.0;                             // reconstruction, same frames
+  bool has_inertia = false;
+  std::array<double, 3> learned_moments{}, true_moments{}, moments_rel_error{};
+  double moments_max_rel_error = 0.0;
+  double latent_encoder_error_deg_mean = 0.0, latent_encoder_error_deg_max = 0.0;
+  std::vector<double> latent_prediction_error_deg_mean;       // t = 2 .. horizon + 1
+  std::string out_dir;
+};
+
+EvalReport run_evaluation(const EvalOptions& options);
+
+}  // namespace rbd::trainer

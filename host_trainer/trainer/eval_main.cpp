@@ -1,0 +1,35 @@
+// rbd-eval: score a trained run on a split by autoregressive prediction from
+// two frames. docs/evaluation.md.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <exception>
+
+#include "eval.h"
+
+int main(int argc, char** argv) {
+  rbd::trainer::EvalOptions o;
+  CLI::App app{
+      "Evaluate a run (docs/evaluation.md): every model gets the first two frames of each trajectory\n"
+      "of the split and predicts frames 2 .. horizon+1 autoregressively. Prints and writes the average\n"
+      "pixel MSE x1e3 (mean +- std over trajectories), per-step errors (CSV, PNG), an image strip, the\n"
+      "learned J's normalised principal moments against the true ones, and the latent attitude error."};
+  app.add_option("--run", o.run_dir, "run directory written by rbd-train")->required();
+  app.add_option("--split", o.split, "train | val | test")->check(CLI::IsMember({"train", "val", "test"}))->capture_default_str();
+  app.add_option("--horizon", o.horizon, "predicted frames scored")->capture_default_str();
+  app.add_option("--checkpoint", o.checkpoint, "best | last")->check(CLI::IsMember({"best", "last"}))->capture_default_str();
+  app.add_option("--json", o.json_path, "also write the report to this file");
+  app.add_option("--out", o.out_dir, "output directory (default <run>/eval-<split>-h<horizon>)");
+  app.add_option("--data", o.data_dir, "dataset directory (default: the one the run was trained on)");
+  app.add_option("--threads", o.threads, "CPU threads for LibTorch (0: its default)")->capture_default_str();
+  app.add_option("--device", o.device, "cpu | cuda")->check(CLI::IsMember({"cpu", "cuda"}))->capture_default_str();
+  app.add_option("--batch", o.batch, "trajectories per batch")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  try {
+    rbd::trainer::run_evaluation(o);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "rbd-eval: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

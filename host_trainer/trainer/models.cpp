@@ -1,0 +1,279 @@
+#include "models.h"
+
+#include <torch/nn/functional.h>
+#include <torch/torch.h>
+
+#include <stdexcept>
+#include <vector>
+
+#include "so3_torch.h"
+
+namespace rbd::trainer {
+namespace F = torch::nn::functional;
+using torch::Tensor;
+
+ModelKind parse_model_kind(const std::string& name) {
+  if (name == "so3") return ModelKind::kSo3;
+  if (name == "lstm") return ModelKind::kLstm;
+  if (name == "node") return ModelKind::kNode;
+  throw std::runtime_error("unknown model '" + name + "' (expected so3, lstm or node)");
+}
+
+std::string model_kind_name(ModelKind kind) {
+  switch (kind) {
+    case ModelKind::kSo3: return "so3";
+    case ModelKind::kLstm: return "lstm";
+    case ModelKind::kNode: return "node";
+  }
+  return "?";
+}
+
+// ---------------------------------------------------------------- encoder
+
+EncoderImpl::EncoderImpl() {
+  using torch::nn::Conv2dOptions;
+  conv1_ = register_module("conv1", torch::nn::Conv2d(Conv2dOptions(3, 16, 3)));
+  conv2_ = register_module("conv2", torch::nn::Conv2d(Conv2dOptions(16, 16, 3)));
+  bn1_ = register_module("bn1", torch::nn::BatchNorm2d(16));
+  conv3_ = register_module("conv3", torch::nn::Conv2d(Conv2dOptions(16, 32, 3)));
+  conv4_ = register_module("conv4", torch::nn::Conv2d(Conv2dOptions(32, 32, 3)));
+  bn2_ = register_module("bn2", torch::nn::BatchNorm2d(32));
+  dense1_ = register_module("dense1", torch::nn::Linear(512, 120));
+  bn3_ = register_module("bn3", torch::nn::BatchNorm1d(120));
+  dense2_ = register_module("dense2", torch::nn::Linear(120, 84));
+  dense3_ = register_module("dense3", torch::nn::Linear(84, 6));
+}
+
+Tensor EncoderImpl::forward(const Tensor& images) {
+  TORCH_CHECK(images.dim() == 4 && images.size(1) == 3 && images.size(2) == 28 && images.size(3) == 28,
+              "encoder: expected (N, 3, 28, 28) images, got ", images.sizes());
+  Tensor x = F::elu(conv1_(images));                  // 16 x 26 x 26
+  x = F::max_pool2d(F::elu(conv2_(x)), F::MaxPool2dFuncOptions(2));  // 16 x 12 x 12
+  x = bn1_(x);
+  x = F::elu(conv3_(x));                              // 32 x 10 x 10
+  x = F::max_pool2d(F::elu(conv4_(x)), F::MaxPool2dFuncOptions(2));  // 32 x 4 x 4
+  x = bn2_(x).flatten(1);                             // 512
+  x = bn3_(F::elu(dense1_(x)));                       // 120
+  x = F::elu(dense2_(x));                             // 84
+  return dense3_(x);                                  // 6
+}
+
+// ---------------------------------------------------------------- decoder
+
+DecoderImpl::DecoderImpl() {
+  using torch::nn::Conv2dOptions;
+  dense1_ = register_module("dense1", torch::nn::Linear(6, 84));
+  dense2_ = register_module("dense2", torch::nn::Linear(84, 120));
+  dense3_ = register_module("dense3", torch::nn::Linear(120, 512));
+  conv1_ = register_module("conv1", torch::nn::Conv2d(Conv2dOptions(32, 32, 3).padding(1)));
+  bn1_ = register_module("bn1", torch::nn::BatchNorm2d(32));
+  conv2_ = register_module("conv2", torch::nn::Conv2d(Conv2dOptions(32, 16, 3).padding(1)));
+  bn2_ = register_module("bn2", torch::nn::BatchNorm2d(16));
+  conv3_ = register_module("conv3", torch::nn::Conv2d(Conv2dOptions(16, 16, 3)));
+  conv4_ = register_module("conv4", torch::nn::Conv2d(Conv2dOptions(16, 3, 3)));
+}
+
+Tensor DecoderImpl::forward(const Tensor& latent) {
+  TORCH_CHECK(latent.dim() == 2 && latent.size(1) == 6, "decoder: expected (N, 6), got ", latent.sizes());
+  const auto up2 = F::InterpolateFuncOptions().scale_factor(std::vector<double>{2.0, 2.0}).mode(torch::kNearest);
+  Tensor x = F::elu(dense1_(latent));
+  x = F::elu(dense2_(x));
+  x = F::elu(dense3_(x)).view({-1, 32, 4, 4});
+  x = bn1_(F::elu(conv1_(F::interpolate(x, up2))));  // 32 x 8 x 8
+  x = bn2_(F::elu(conv2_(F::interpolate(x, up2))));  // 16 x 16 x 16
+  x = F::elu(conv3_(F::interpolate(x, up2)));        // 16 x 30 x 30
+  return conv4_(x);                                  // 3 x 28 x 28, linear
+}
+
+// ---------------------------------------------------------------- inertia
+
+InertiaImpl::InertiaImpl() {
+  // A random positive-definite start (seeded by torch::manual_seed): diagonal
+  // of L in [0.5, 1.5], off-diagonal entries N(0, 0.1^2).
+  const Tensor diag = 0.5 + torch::rand({3});
+  diag_raw_ = register_parameter("diag_raw", torch::log(torch::expm1(diag)));  // softplus^-1
+  lower_ = register_parameter("lower", 0.1 * torch::randn({3}));
+}
+
+Tensor InertiaImpl::J() {
+  const Tensor d = F::softplus(diag_raw_) + 1e-3;
+  const Tensor zero = torch::zeros({}, d.options());
+  const Tensor L = torch::stack({torch::stack({d[0], zero, zero}), torch::stack({lower_[0], d[1], zero}),
+                                 torch::stack({lower_[1], lower_[2], d[2]})});
+  const Tensor M = torch::matmul(L, L.transpose(0, 1));
+  return M / M.trace();
+}
+
+// ---------------------------------------------------------------- models
+
+SequenceModel::SequenceModel(ModelKind kind, double dt, std::int64_t substeps)
+    : kind_(kind), dt_(dt), substeps_(substeps) {
+  TORCH_CHECK(dt > 0.0, "model: dt must be > 0");
+  TORCH_CHECK(substeps >= 1, "model: substeps must be >= 1");
+  encoder_ = register_module("encoder", Encoder());
+  decoder_ = register_module("decoder", Decoder());
+}
+
+Tensor SequenceModel::encode(const Tensor& images) { return s2s2_to_rotation(encoder_(images)); }
+
+Tensor SequenceModel::decode(const Tensor& inertial_R_body) { return decoder_(rotation_to_s2s2(inertial_R_body)); }
+
+namespace {
+
+class So3Model : public SequenceModel {
+ public:
+  So3Model(double dt, std::int64_t substeps) : SequenceModel(ModelKind::kSo3, dt, substeps) {
+    inertia_ = register_module("inertia", Inertia());
+  }
+
+  LatentRollout predict(const Tensor& R0, const Tensor& R1, std::int64_t n_steps) override {
+    const Tensor J = inertia_->J();
+    const Tensor J_inv = torch::inverse(J);
+    const Tensor omega0_body = body_angular_velocity(R0, R1, dt_);
+    const RigidBodyTensors initial{shepperd_quaternion(R0), momentum_from_angular_velocity(omega0_body, J)};
+    const RigidBodyTensors states = rollout(initial, J_inv, dt_, substeps_, n_steps);
+    return {quat_to_matrix(states.inertial_q_body), states.pi_body};
+  }
+
+  Tensor inertia() override { return inertia_->J(); }
+
+ private:
+  Inertia inertia_{nullptr};
+};
+
+// Reads the latents z_0, z_1 (given), then its own predictions; after reading
+// z_t it predicts z_{t+1} = z_t + W h_t, re-projected to S^2 x S^2. The state
+// starts at zero (deterministic evaluation).
+class LstmModel : public SequenceModel {
+ public:
+  LstmModel(double dt, std::int64_t substeps) : SequenceModel(ModelKind::kLstm, dt, substeps) {
+    lstm_ = register_module("lstm", torch::nn::LSTM(torch::nn::LSTMOptions(6, 50).num_layers(3)));
+    head_ = register_module("head", torch::nn::Linear(50, 6));
+  }
+
+  LatentRollout predict(const Tensor& R0, const Tensor& R1, std::int64_t n_steps) override {
+    const std::int64_t batch = R0.size(0);
+    const Tensor zeros = torch::zeros({3, batch, 50}, R0.options());
+    std::tuple<Tensor, Tensor> state{zeros, zeros};
+    Tensor z = rotation_to_s2s2(R0);
+    std::vector<Tensor> out;
+    for (std::int64_t t = 0; t < n_steps; ++t) {
+      auto result = lstm_->forward(z.unsqueeze(0), state);
+      state = std::get<1>(result);
+      const Tensor R_next = s2s2_to_rotation(z + head_(std::get<0>(result).squeeze(0)));
+      out.push_back(R_next);
+      // Frame 1 is given: read it instead of the prediction; afterwards the
+      // model reads its own output (no teacher forcing).
+      z = (t == 0) ? rotation_to_s2s2(R1) : rotation_to_s2s2(R_next);
+    }
+    return {torch::stack(out, 1), {}};
+  }
+
+ private:
+  torch::nn::LSTM lstm_{nullptr};
+  torch::nn::Linear head_{nullptr};
+};
+
+// State y = (z, w) in R^12 with z_0 = (e1, e2) of frame 0 and w_0 = z_1 - z_0
+// (the latent velocity per step from the two given frames); y' = f(y), f an
+// ELU MLP 12-50-50-12, time in units of dt, RK4 with `substeps` steps per dt.
+// Frames decode from z re-projected to S^2 x S^2.
+class NodeModel : public SequenceModel {
+ public:
+  NodeModel(double dt, std::int64_t substeps) : SequenceModel(ModelKind::kNode, dt, substeps) {
+    fc1_ = register_module("fc1", torch::nn::Linear(12, 50));
+    fc2_ = register_module("fc2", torch::nn::Linear(50, 50));
+    fc3_ = register_module("fc3", torch::nn::Linear(50, 12));
+  }
+
+  LatentRollout predict(const Tensor& R0, const Tensor& R1, std::int64_t n_steps) override {
+    const Tensor z0 = rotation_to_s2s2(R0);
+    Tensor y = torch::cat({z0, rotation_to_s2s2(R1) - z0}, -1);
+    const double h = 1.0 / static_cast<double>(substeps_);
+    std::vector<Tensor> out;
+    for (std::int64_t t = 0; t < n_steps; ++t) {
+      for (std::int64_t k = 0; k < substeps_; ++k) {
+        const Tensor k1 = f(y);
+        const Tensor k2 = f(y + 0.5 * h * k1);
+        const Tensor k3 = f(y + 0.5 * h * k2);
+        const Tensor k4 = f(y + h * k3);
+        y = y + (h / 6.0) * (((k1 + 2.0 * k2) + 2.0 * k3) + k4);
+      }
+      out.push_back(s2s2_to_rotation(y.narrow(-1, 0, 6)));
+    }
+    return {torch::stack(out, 1), {}};
+  }
+
+ private:
+  Tensor f(const Tensor& y) { return fc3_(F::elu(fc2_(F::elu(fc1_(y))))); }
+
+  torch::nn::Linear fc1_{nullptr}, fc2_{nullptr}, fc3_{nullptr};
+};
+
+}  // namespace
+
+std::shared_ptr<SequenceModel> make_model(ModelKind kind, double dt, std::int64_t substeps) {
+  switch (kind) {
+    case ModelKind::kSo3: return std::make_shared<So3Model>(dt, substeps);
+    case ModelKind::kLstm: return std::make_shared<LstmModel>(dt, substeps);
+    case ModelKind::kNode: return std::make_shared<NodeModel>(dt, substeps);
+  }
+  throw std::runtime_error("make_model: bad kind");
+}
+
+// ---------------------------------------------------------------- losses
+
+namespace {
+
+// Evaluates `fn` with gradient only when the term is used.
+template <typename Fn>
+Tensor term(double weight, Fn fn) {
+  if (weight != 0.0) {
+    return fn();
+  }
+  torch::NoGradGuard no_grad;
+  return fn();
+}
+
+}  // namespace
+
+LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const LossWeights& weights) {
+  TORCH_CHECK(windows.dim() == 5 && windows.size(1) >= 3, "compute_losses: expected (B, L>=3, 3, H, W), got ",
+              windows.sizes());
+  const std::int64_t B = windows.size(0);
+  const std::int64_t L = windows.size(1);
+  const Tensor frames = windows.flatten(0, 1);                     // (B L, 3, H, W)
+  const Tensor R_ae = model.encode(frames).view({B, L, 3, 3});     // encoded latents
+  const LatentRollout dyn = model.predict(R_ae.select(1, 0), R_ae.select(1, 1), L - 1);  // t = 1 .. L-1
+  const Tensor targets_dyn = windows.narrow(1, 1, L - 1);
+
+  LossTerms t;
+  t.ae = term(weights.ae, [&] { return (model.decode(R_ae.flatten(0, 1)) - frames).pow(2).mean(); });
+  t.dyn = term(weights.dyn, [&] {
+    return (model.decode(dyn.inertial_R_body.flatten(0, 1)) - targets_dyn.flatten(0, 1)).pow(2).mean();
+  });
+  if (model.kind() == ModelKind::kSo3) {
+    t.latent_r = term(weights.latent_r, [&] {
+      const Tensor rel = torch::matmul(R_ae.narrow(1, 1, L - 1).transpose(-1, -2), dyn.inertial_R_body);
+      return (torch::eye(3, rel.options()) - rel).pow(2).sum({-2, -1}).mean();
+    });
+    t.latent_pi = term(weights.latent_pi, [&] {
+      const Tensor J = model.inertia();
+      // Pi_ae_i for i = 1 .. L-2 from frames (i, i+1), compared with Pi_dyn_i.
+      const Tensor omega_ae =
+          body_angular_velocity(R_ae.narrow(1, 1, L - 2), R_ae.narrow(1, 2, L - 2), model.dt());
+      const Tensor pi_ae = momentum_from_angular_velocity(omega_ae, J);
+      const Tensor pi_dyn = dyn.pi_body.narrow(1, 0, L - 2);
+      return ((pi_ae - pi_dyn) * model.dt()).pow(2).sum(-1).mean();
+    });
+  } else {
+    TORCH_CHECK(weights.latent_r == 0.0 && weights.latent_pi == 0.0,
+                "the latent losses need the so3 model (baselines have no SO(3) dynamics state)");
+    t.latent_r = torch::zeros({}, windows.options());
+    t.latent_pi = torch::zeros({}, windows.options());
+  }
+  t.total = weights.ae * t.ae + weights.dyn * t.dyn + weights.latent_r * t.latent_r + weights.latent_pi * t.latent_pi;
+  return t;
+}
+
+}  // namespace rbd::trainer

@@ -1,0 +1,125 @@
+// The networks: the paper's image encoder to SO(3), a decoder from SO(3)
+// back to images that sees nothing of the target frame, the learned
+// moment-of-inertia tensor, and three latent dynamics models on the same
+// encoder/decoder:
+//   so3   the paper's model: Omega_0 from two encoded frames, Pi_0 = J Omega_0,
+//         RK4 on (q, Pi) with the learned J (Lie-Poisson + quaternion kinematics);
+//   lstm  3-layer LSTM (hidden 50) on the 6-d latent (e1, e2);
+//   node  neural ODE: an ELU MLP on (latent, latent velocity), RK4 at dt.
+// Every model is given the first two frames of a sequence and predicts the
+// latent rotations of frames 1 .. n autoregressively (docs/training.md).
+#pragma once
+
+#include <torch/nn.h>
+#include <torch/types.h>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+namespace rbd::trainer {
+
+enum class ModelKind { kSo3, kLstm, kNode };
+ModelKind parse_model_kind(const std::string& name);  // "so3" | "lstm" | "node"; throws otherwise
+std::string model_kind_name(ModelKind kind);
+
+// 28x28 RGB in [0,1] (N, 3, 28, 28) -> z in R^6 (N, 6). REFERENCE-NOTES "Network".
+class EncoderImpl : public torch::nn::Module {
+ public:
+  EncoderImpl();
+  torch::Tensor forward(const torch::Tensor& images);
+
+ private:
+  torch::nn::Conv2d conv1_{nullptr}, conv2_{nullptr}, conv3_{nullptr}, conv4_{nullptr};
+  torch::nn::BatchNorm2d bn1_{nullptr}, bn2_{nullptr};
+  torch::nn::Linear dense1_{nullptr}, dense2_{nullptr}, dense3_{nullptr};
+  torch::nn::BatchNorm1d bn3_{nullptr};
+};
+TORCH_MODULE(Encoder);
+
+// (e1, e2) in S^2 x S^2 (N, 6) -> image (N, 3, 28, 28). Dense 6-84-120-512,
+// reshape 32x4x4, then three nearest-neighbour 2x upsamplings with 3x3
+// convolutions (4 -> 8 -> 16 -> 32, two unpadded convolutions 32 -> 30 -> 28).
+// ELU after every layer but the last, BatchNorm after the first two
+// convolution blocks (foldable into the following convolution at export).
+// The output is linear (unconstrained); evaluation clamps it to [0,1].
+class DecoderImpl : public torch::nn::Module {
+ public:
+  DecoderImpl();
+  torch::Tensor forward(const torch::Tensor& latent);
+
+ private:
+  torch::nn::Linear dense1_{nullptr}, dense2_{nullptr}, dense3_{nullptr};
+  torch::nn::Conv2d conv1_{nullptr}, conv2_{nullptr}, conv3_{nullptr}, conv4_{nullptr};
+  torch::nn::BatchNorm2d bn1_{nullptr}, bn2_{nullptr};
+};
+TORCH_MODULE(Decoder);
+
+// J = M / tr(M), M = L L^T, L lower-triangular with diagonal softplus(.) + 1e-3:
+// symmetric positive definite by construction. Only the shape of J matters to
+// the motion (Omega is invariant under J -> sJ), so the trace is fixed at 1;
+// this also stops the Pi loss from shrinking J towards 0.
+class InertiaImpl : public torch::nn::Module {
+ public:
+  InertiaImpl();
+  torch::Tensor J();  // (3, 3)
+
+ private:
+  torch::Tensor diag_raw_;
+  torch::Tensor lower_;
+};
+TORCH_MODULE(Inertia);
+
+struct LatentRollout {
+  torch::Tensor inertial_R_body;  // (B, n, 3, 3), t = 1 .. n
+  torch::Tensor pi_body;          // (B, n, 3), so3 only (undefined otherwise)
+};
+
+class SequenceModel : public torch::nn::Module {
+ public:
+  SequenceModel(ModelKind kind, double dt, std::int64_t substeps);
+  ModelKind kind() const { return kind_; }
+  double dt() const { return dt_; }
+
+  // (N, 3, H, W) in [0,1] -> inertial_R_body (N, 3, 3).
+  torch::Tensor encode(const torch::Tensor& images);
+  // (N, 3, 3) -> (N, 3, 28, 28).
+  torch::Tensor decode(const torch::Tensor& inertial_R_body);
+  // From the encoded frames 0 and 1 (B, 3, 3) each, the latent rotations of
+  // frames 1 .. n_steps.
+  virtual LatentRollout predict(const torch::Tensor& R0, const torch::Tensor& R1, std::int64_t n_steps) = 0;
+  // The learned J (so3) or an undefined tensor.
+  virtual torch::Tensor inertia() { return {}; }
+
+ protected:
+  ModelKind kind_;
+  double dt_;
+  std::int64_t substeps_;
+  Encoder encoder_{nullptr};
+  Decoder decoder_{nullptr};
+};
+
+std::shared_ptr<SequenceModel> make_model(ModelKind kind, double dt, std::int64_t substeps);
+
+struct LossWeights {
+  double ae = 1.0;
+  double dyn = 1.0;
+  double latent_r = 1.0;
+  double latent_pi = 1.0;
+};
+
+struct LossTerms {
+  torch::Tensor ae, dyn, latent_r, latent_pi, total;  // scalars
+};
+
+// The paper's losses (section 3.5) on a batch of windows (B, L, 3, H, W) in
+// [0,1], L >= 3 (see docs/training.md for the exact index ranges):
+//   ae        mean pixel MSE of decode(encode(x_i)), i = 0 .. L-1;
+//   dyn       mean pixel MSE of decode(R_dyn_i) vs x_i, i = 1 .. L-1;
+//   latent_r  mean ||I - R_ae_i^T R_dyn_i||_F^2, i = 1 .. L-1;
+//   latent_pi mean ||(Pi_ae_i - Pi_dyn_i) dt||^2, i = 1 .. L-2, with
+//             Pi_ae_i = J log(R_ae_i^T R_ae_{i+1}) / dt (so3 only).
+// Terms with weight 0 are computed without gradient (reported only).
+LossTerms compute_losses(SequenceModel& model, const torch::Tensor& windows, const LossWeights& weights);
+
+}  // namespace rbd::trainer

@@ -1,0 +1,492 @@
+#include "train.h"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include "atomic_output.h"
+#include "dataset.h"
+#include "models.h"
+#include "progress.h"
+#include "run_io.h"
+
+namespace rbd::trainer {
+namespace fs = std::filesystem;
+using nlohmann::json;
+using torch::Tensor;
+
+// ------------------------------------------------------------ shared run I/O
+
+torch::Device parse_device(const std::string& name) {
+  if (name == "cpu") return torch::Device(torch::kCPU);
+  if (name == "cuda") {
+    if (!torch::cuda::is_available()) {
+      throw std::runtime_error(
+          "--device cuda: not available (this LibTorch build has no CUDA support, or no GPU is visible); "
+          "docs/training.md says how to build with a CUDA LibTorch");
+    }
+    return torch::Device(torch::kCUDA);
+  }
+  throw std::runtime_error("--device must be cpu or cuda, got '" + name + "'");
+}
+
+RunConfig read_run_config(const std::string& run_dir) {
+  const std::string path = run_dir + "/config.json";
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path + ": missing (not a run directory written by rbd-train?)");
+  RunConfig c;
+  try {
+    c.json = json::parse(in);
+    if (c.json.value("format", std::string()) != "rbd-run") throw std::runtime_error("\"format\" is not \"rbd-run\"");
+    c.model = parse_model_kind(c.json.at("model").get<std::string>());
+    c.dt = c.json.at("dataset").at("dt").get<double>();
+    c.substeps = c.json.at("substeps").get<std::int64_t>();
+    c.seq_len = c.json.at("seq_len").get<std::int64_t>();
+    c.data_dir = c.json.at("data").get<std::string>();
+  } catch (const std::exception& e) {
+    throw std::runtime_error(path + ": " + e.what());
+  }
+  return c;
+}
+
+std::shared_ptr<SequenceModel> load_model(const RunConfig& config, const std::string& checkpoint_path,
+                                          const torch::Device& device) {
+  if (!fs::exists(checkpoint_path)) throw std::runtime_error(checkpoint_path + ": missing checkpoint");
+  auto model = make_model(config.model, config.dt, config.substeps);
+  torch::serialize::InputArchive archive;
+  archive.load_from(checkpoint_path, device);
+  torch::serialize::InputArchive model_archive;
+  archive.read("model", model_archive);
+  model->load(model_archive);
+  model->to(device);
+  return model;
+}
+
+Tensor load_frames(const Dataset& data, const std::vector<std::pair<std::int64_t, std::int64_t>>& starts,
+                   std::int64_t count, const torch::Device& device) {
+  const std::int64_t B = static_cast<std::int64_t>(starts.size());
+  const std::int64_t H = data.meta().height, W = data.meta().width;
+  const std::int64_t bytes = data.image_bytes();
+  Tensor raw = torch::empty({B, count, H, W, 3}, torch::kUInt8);
+  std::uint8_t* dst = raw.data_ptr<std::uint8_t>();
+  for (std::int64_t b = 0; b < B; ++b) {
+    const auto [k, t0] = starts[static_cast<std::size_t>(b)];
+    if (k < 0 || k >= data.trajectories() || t0 < 0 || t0 + count > data.frames()) {
+      throw std::runtime_error("load_frames: window out of range");
+    }
+    // Frames of one trajectory are contiguous in images.npy.
+    std::memcpy(dst + b * count * bytes, data.image(k, t0), static_cast<std::size_t>(count * bytes));
+  }
+  return raw.permute({0, 1, 4, 2, 3}).to(device).to(torch::kFloat32).div_(255.0).contiguous();
+}
+
+// ------------------------------------------------------------ training
+
+namespace {
+
+using Window = std::pair<std::int64_t, std::int64_t>;  // (trajectory, first frame)
+
+LossWeights preset_weights(const std::string& preset) {
+  if (preset == "all") return {1.0, 1.0, 1.0, 1.0};
+  if (preset == "dyn") return {0.0, 1.0, 0.0, 0.0};
+  if (preset == "dyn-ae") return {1.0, 1.0, 0.0, 0.0};
+  if (preset == "dyn-latent") return {0.0, 1.0, 1.0, 1.0};
+  throw std::runtime_error("--loss-preset must be all, dyn, dyn-ae or dyn-latent, got '" + preset + "'");
+}
+
+struct Accumulator {
+  double sums[5] = {0, 0, 0, 0, 0};
+  double count = 0;
+  void add(const LossTerms& t, double n) {
+    const Tensor v = torch::stack({t.total, t.ae, t.dyn, t.latent_r, t.latent_pi}).detach().to(torch::kCPU).to(torch::kFloat64);
+    for (int i = 0; i < 5; ++i) sums[i] += n * v[i].item<double>();
+    count += n;
+  }
+  EpochLosses mean() const {
+    const double c = count > 0 ? count : 1.0;
+    return {sums[0] / c, sums[1] / c, sums[2] / c, sums[3] / c, sums[4] / c};
+  }
+};
+
+json losses_json(const EpochLosses& l) {
+  return {{"total", l.total}, {"ae", l.ae}, {"dyn", l.dyn}, {"latent_r", l.latent_r}, {"latent_pi", l.latent_pi}};
+}
+
+struct Position {
+  std::int64_t epoch = 0;           // completed epochs
+  std::int64_t batch_in_epoch = 0;  // next batch of epoch `epoch`
+  double best_val_dyn = INFINITY;
+  Accumulator partial;              // losses of the unfinished epoch so far
+  std::int64_t skipped = 0;         // batches of this epoch skipped for a non-finite loss
+};
+
+std::string checkpoint_bytes(SequenceModel& model, torch::optim::Adam& optimizer, const Position& pos) {
+  torch::serialize::OutputArchive archive;
+  torch::serialize::OutputArchive model_archive;
+  model.save(model_archive);
+  archive.write("model", model_archive);
+  torch::serialize::OutputArchive optimizer_archive;
+  optimizer.save(optimizer_archive);
+  archive.write("optimizer", optimizer_archive);
+  archive.write("epoch", torch::tensor(pos.epoch, torch::kInt64));
+  archive.write("batch_in_epoch", torch::tensor(pos.batch_in_epoch, torch::kInt64));
+  archive.write("best_val_dyn", torch::tensor(pos.best_val_dyn, torch::kFloat64));
+  std::vector<double> partial(pos.partial.sums, pos.partial.sums + 5);
+  partial.push_back(pos.partial.count);
+  partial.push_back(static_cast<double>(pos.skipped));
+  archive.write("partial_epoch_sums", torch::tensor(partial, torch::kFloat64));
+  archive.write("torch_cpu_rng_state", torch::globalContext().defaultGenerator(torch::kCPU).get_state());
+  std::ostringstream out;
+  archive.save_to(out);
+  return out.str();
+}
+
+Position load_checkpoint(const std::string& path, SequenceModel& model, torch::optim::Adam& optimizer,
+                         const torch::Device& device) {
+  if (!fs::exists(path)) throw std::runtime_error(path + ": missing, nothing to resume");
+  torch::serialize::InputArchive archive;
+  archive.load_from(path, device);
+  torch::serialize::InputArchive model_archive;
+  archive.read("model", model_archive);
+  model.load(model_archive);
+  torch::serialize::InputArchive optimizer_archive;
+  archive.read("optimizer", optimizer_archive);
+  optimizer.load(optimizer_archive);
+  auto read = [&](const char* key) {
+    Tensor t;  // undefined: the archive hands over its own tensor
+    archive.read(key, t);
+    return t.to(torch::kCPU);
+  };
+  Position pos;
+  pos.epoch = read("epoch").item<std::int64_t>();
+  pos.batch_in_epoch = read("batch_in_epoch").item<std::int64_t>();
+  pos.best_val_dyn = read("best_val_dyn").item<double>();
+  const Tensor partial = read("partial_epoch_sums");
+  for (int i = 0; i < 5; ++i) pos.partial.sums[i] = partial[i].item<double>();
+  pos.partial.count = partial[5].item<double>();
+  pos.skipped = static_cast<std::int64_t>(partial[6].item<double>());
+  at::Generator generator = torch::globalContext().defaultGenerator(torch::kCPU);  // a handle: shares the state
+  generator.set_state(read("torch_cpu_rng_state"));
+  return pos;
+}
+
+json make_config_json(const TrainOptions& o, const Dataset& data, const LossWeights& w, const std::string& preset) {
+  const DatasetMeta& m = data.meta();
+  return {{"format", "rbd-run"},
+          {"version", 1},
+          {"data", fs::absolute(o.data_dir).lexically_normal().string()},
+          {"dataset",
+           {{"body", m.body},
+            {"n", m.n},
+            {"steps", m.steps},
+            {"dt", m.dt},
+            {"image", {m.height, m.width, 3}},
+            {"J", {{m.J[0], m.J[1], m.J[2]}, {m.J[3], m.J[4], m.J[5]}, {m.J[6], m.J[7], m.J[8]}}},
+            {"seed", m.raw.value("seed", json())}}},
+          {"model", o.model},
+          {"seq_len", o.seq_len},
+          {"batch", o.batch},
+          {"lr", o.lr},
+          {"weight_decay", o.weight_decay},
+          {"grad_clip", o.grad_clip},
+          {"seed", o.seed},
+          {"substeps", o.substeps},
+          {"loss_preset", preset},
+          {"loss_weights", {{"ae", w.ae}, {"dyn", w.dyn}, {"latent_r", w.latent_r}, {"latent_pi", w.latent_pi}}},
+          {"epochs", o.epochs},
+          {"optimizer", "adam"},
+          {"best_checkpoint_metric", "val dyn"}};
+}
+
+// Keys that define the computation: a resumed run must agree on all of them.
+const char* const kFixedKeys[] = {"dataset", "model", "seq_len", "batch", "lr", "weight_decay",
+                                  "grad_clip", "seed", "substeps", "loss_weights"};
+
+void rewrite_metrics_up_to(const std::string& path, std::int64_t last_epoch) {
+  if (!fs::exists(path)) return;
+  std::ifstream in(path);
+  std::string line, kept;
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    try {
+      if (json::parse(line).at("epoch").get<std::int64_t>() <= last_epoch) kept += line + "\n";
+    } catch (const std::exception&) {
+      // A torn last line from an interrupted write: dropped.
+    }
+  }
+  rbd::host::write_file_atomic(path, kept);
+}
+
+void append_line(const std::string& path, const std::string& line) {
+  std::ofstream out(path, std::ios::app);
+  out << line << "\n";
+  out.flush();
+  if (!out) throw std::runtime_error(path + ": write failed");
+}
+
+std::string fmt(const char* f, double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, f, v);
+  return buf;
+}
+
+EpochLosses validate(SequenceModel& model, const Dataset& data, const std::vector<Window>& windows,
+                     std::int64_t seq_len, std::int64_t batch, const LossWeights& weights,
+                     const torch::Device& device) {
+  torch::NoGradGuard no_grad;
+  model.eval();
+  Accumulator acc;
+  for (std::size_t i = 0; i < windows.size(); i += static_cast<std::size_t>(batch)) {
+    const std::vector<Window> part(windows.begin() + static_cast<std::ptrdiff_t>(i),
+                                   windows.begin() + static_cast<std::ptrdiff_t>(std::min(windows.size(), i + static_cast<std::size_t>(batch))));
+    acc.add(compute_losses(model, load_frames(data, part, seq_len, device), weights), static_cast<double>(part.size()));
+  }
+  return acc.mean();
+}
+
+}  // namespace
+
+TrainSummary run_training(const TrainOptions& o) {
+  const auto call_start = std::chrono::steady_clock::now();
+  if (o.data_dir.empty()) throw std::runtime_error("--data is required");
+  if (o.out_dir.empty()) throw std::runtime_error("--out is required");
+  const ModelKind kind = parse_model_kind(o.model);
+  if (o.epochs < 1) throw std::runtime_error("--epochs must be >= 1");
+  if (o.batch < 1) throw std::runtime_error("--batch must be >= 1");
+  if (o.seq_len < 3) throw std::runtime_error("--seq-len must be >= 3 (two given frames and one to predict)");
+  if (!(o.lr > 0.0)) throw std::runtime_error("--lr must be > 0");
+  if (o.substeps < 1) throw std::runtime_error("--substeps must be >= 1");
+  if (o.max_minutes < 0.0) throw std::runtime_error("--max-minutes must be >= 0");
+
+  const std::string preset = o.loss_preset.empty() ? (kind == ModelKind::kSo3 ? "all" : "dyn-ae") : o.loss_preset;
+  LossWeights w = preset_weights(preset);
+  if (o.w_ae >= 0) w.ae = o.w_ae;
+  if (o.w_dyn >= 0) w.dyn = o.w_dyn;
+  if (o.w_latent_r >= 0) w.latent_r = o.w_latent_r;
+  if (o.w_latent_pi >= 0) w.latent_pi = o.w_latent_pi;
+  if (kind != ModelKind::kSo3 && (w.latent_r != 0.0 || w.latent_pi != 0.0)) {
+    throw std::runtime_error("--model " + o.model +
+                             ": the latent losses need the so3 model; use --loss-preset dyn or dyn-ae (default)");
+  }
+  if (!(w.ae + w.dyn + w.latent_r + w.latent_pi > 0.0)) throw std::runtime_error("all loss weights are zero");
+
+  const torch::Device device = parse_device(o.device);
+  if (o.threads > 0) torch::set_num_threads(o.threads);
+
+  const Dataset data(o.data_dir);
+  const DatasetMeta& meta = data.meta();
+  if (meta.height != 28 || meta.width != 28) {
+    throw std::runtime_error(o.data_dir + ": the encoder takes 28x28 images, the dataset has " +
+                             std::to_string(meta.height) + "x" + std::to_string(meta.width));
+  }
+  if (data.frames() < o.seq_len) {
+    throw std::runtime_error("--seq-len " + std::to_string(o.seq_len) + " is longer than the trajectories (" +
+                             std::to_string(data.frames()) + " frames)");
+  }
+
+  // Run directory.
+  const std::string run = o.out_dir;
+  const std::string config_path = run + "/config.json", split_path = run + "/split.json";
+  const std::string last_path = run + "/checkpoint_last.pt", best_path = run + "/checkpoint_best.pt";
+  const std::string metrics_path = run + "/metrics.jsonl";
+  json config = make_config_json(o, data, w, preset);
+  Split split;
+  if (o.resume) {
+    const RunConfig old = read_run_config(run);
+    std::string diffs;
+    for (const char* key : kFixedKeys) {
+      if (old.json.value(key, json()) != config.value(key, json())) {
+        diffs += std::string(diffs.empty() ? "" : ", ") + key + " (run: " + old.json.value(key, json()).dump() +
+                 ", now: " + config.value(key, json()).dump() + ")";
+      }
+    }
+    if (!diffs.empty()) throw std::runtime_error("--resume " + run + ": options differ from the run's: " + diffs);
+    std::ifstream in(split_path);
+    if (!in) throw std::runtime_error(split_path + ": missing");
+    split = split_from_json(json::parse(in));
+  } else {
+    if (fs::exists(config_path) || fs::exists(last_path)) {
+      throw std::runtime_error(run + ": already holds a run; pass --resume to continue it, or choose another --out");
+    }
+    fs::create_directories(run);
+    split = make_split(meta.n, o.seed);
+    rbd::host::write_file_atomic(split_path, split_to_json(split).dump(2) + "\n");
+  }
+  rbd::host::write_file_atomic(config_path, config.dump(2) + "\n");
+
+  // Model and optimiser; the initial weights depend on the seed alone.
+  torch::manual_seed(o.seed);
+  auto model = make_model(kind, meta.dt, o.substeps);
+  model->to(device);
+  torch::optim::Adam optimizer(model->parameters(), torch::optim::AdamOptions(o.lr).weight_decay(o.weight_decay));
+  Position pos;
+  if (o.resume) {
+    pos = load_checkpoint(last_path, *model, optimizer, device);
+    rewrite_metrics_up_to(metrics_path, pos.epoch);
+  }
+
+  // Windows: every start in the training trajectories; validation windows do
+  // not overlap.
+  std::vector<Window> train_windows, val_windows;
+  for (std::int64_t k : split.train)
+    for (std::int64_t t0 = 0; t0 + o.seq_len <= data.frames(); ++t0) train_windows.emplace_back(k, t0);
+  for (std::int64_t k : split.val)
+    for (std::int64_t t0 = 0; t0 + o.seq_len <= data.frames(); t0 += o.seq_len) val_windows.emplace_back(k, t0);
+  const std::int64_t n_windows = static_cast<std::int64_t>(train_windows.size());
+  const std::int64_t n_batches = (n_windows + o.batch - 1) / o.batch;
+
+  std::fprintf(stderr,
+               "rbd-train: %s model, %lld train / %lld val / %lld test trajectories, %lld windows of %lld frames, "
+               "%lld batches of %lld per epoch, device %s, %d threads\n",
+               o.model.c_str(), static_cast<long long>(split.train.size()), static_cast<long long>(split.val.size()),
+               static_cast<long long>(split.test.size()), static_cast<long long>(n_windows),
+               static_cast<long long>(o.seq_len), static_cast<long long>(n_batches), static_cast<long long>(o.batch),
+               o.device.c_str(), torch::get_num_threads());
+  if (pos.epoch >= o.epochs) {
+    std::fprintf(stderr, "rbd-train: %s has finished %lld epochs already (--epochs %lld): nothing to do\n",
+                 run.c_str(), static_cast<long long>(pos.epoch), static_cast<long long>(o.epochs));
+  }
+
+  TrainSummary summary;
+  double total_windows = 0.0, total_train_seconds = 0.0;
+  auto time_is_up = [&] {
+    if (o.max_minutes <= 0.0) return false;
+    const double minutes = std::chrono::duration<double>(std::chrono::steady_clock::now() - call_start).count() / 60.0;
+    return minutes >= o.max_minutes;
+  };
+  auto params = model->parameters();
+
+  while (pos.epoch < o.epochs) {
+    std::vector<std::int64_t> order(static_cast<std::size_t>(n_windows));
+    for (std::int64_t i = 0; i < n_windows; ++i) order[static_cast<std::size_t>(i)] = i;
+    portable_shuffle(order, mix_seed(o.seed, static_cast<std::uint64_t>(pos.epoch) + 1));
+
+    rbd::host::ProgressBar bar("epoch " + std::to_string(pos.epoch + 1) + "/" + std::to_string(o.epochs),
+                               n_batches);
+    const auto epoch_start = std::chrono::steady_clock::now();
+    double epoch_windows = 0.0;
+    model->train();
+    bool interrupted = false;
+    for (std::int64_t b = pos.batch_in_epoch; b < n_batches; ++b) {
+      std::vector<Window> part;
+      for (std::int64_t i = b * o.batch; i < std::min(n_windows, (b + 1) * o.batch); ++i) {
+        part.push_back(train_windows[static_cast<std::size_t>(order[static_cast<std::size_t>(i)])]);
+      }
+      const Tensor frames = load_frames(data, part, o.seq_len, device);
+      optimizer.zero_grad();
+      const LossTerms terms = compute_losses(*model, frames, w);
+      const double total = terms.total.item<double>();
+      if (std::isfinite(total)) {
+        terms.total.backward();
+        torch::nn::utils::clip_grad_norm_(params, o.grad_clip);
+        optimizer.step();
+        pos.partial.add(terms, static_cast<double>(part.size()));
+      } else {
+        // A rollout that diverged (e.g. an untrained encoder giving nearly
+        // opposite frames, |Omega| dt near pi, beyond RK4's stability): the
+        // batch is skipped, counted in metrics.jsonl.
+        pos.skipped += 1;
+      }
+      epoch_windows += static_cast<double>(part.size());
+      pos.batch_in_epoch = b + 1;
+      const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - epoch_start).count();
+      if (o.progress) {
+        const EpochLosses m = pos.partial.mean();
+        bar.update(b + 1, "loss " + fmt("%.4g", m.total) + " (ae " + fmt("%.3g", m.ae) + " dyn " + fmt("%.3g", m.dyn) +
+                              " R " + fmt("%.3g", m.latent_r) + " Pi " + fmt("%.3g", m.latent_pi) + ") " +
+                              fmt("%.1f", epoch_windows / std::max(secs, 1e-9)) + " windows/s");
+      }
+      if (b + 1 < n_batches && time_is_up()) {
+        interrupted = true;
+        break;
+      }
+    }
+    const double train_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - epoch_start).count();
+    total_windows += epoch_windows;
+    total_train_seconds += train_seconds;
+    if (interrupted) {
+      if (o.progress) bar.finish("stopped: --max-minutes reached");
+      rbd::host::write_file_atomic(last_path, checkpoint_bytes(*model, optimizer, pos));
+      summary.stopped_by_time = true;
+      break;
+    }
+    if (o.progress) bar.finish();
+
+    if (pos.partial.count == 0) {
+      throw std::runtime_error("epoch " + std::to_string(pos.epoch + 1) +
+                               ": the loss was not finite in every batch; try a smaller --lr or more --substeps");
+    }
+    const EpochLosses train_losses = pos.partial.mean();
+    const EpochLosses val_losses = validate(*model, data, val_windows, o.seq_len, o.batch, w, device);
+    const bool is_best = val_losses.dyn < pos.best_val_dyn;
+    const double windows_per_s = epoch_windows / std::max(train_seconds, 1e-9);
+    json line = {{"epoch", pos.epoch + 1},
+                 {"train", losses_json(train_losses)},
+                 {"val", losses_json(val_losses)},
+                 {"lr", o.lr},
+                 {"windows_per_s", windows_per_s},
+                 {"train_seconds", train_seconds},
+                 {"best", is_best},
+                 {"skipped_batches", pos.skipped},
+                 {"threads", torch::get_num_threads()},
+                 {"device", o.device}};
+    if (kind == ModelKind::kSo3) {
+      const Tensor J = model->inertia().detach().to(torch::kCPU).to(torch::kFloat64);
+      const Tensor ev = std::get<0>(torch::linalg::eigh(J, "L"));
+      line["J_principal_moments"] = {ev[0].item<double>() / ev[2].item<double>(),
+                                     ev[1].item<double>() / ev[2].item<double>(), 1.0};
+    }
+    append_line(metrics_path, line.dump());
+    pos.epoch += 1;
+    pos.batch_in_epoch = 0;
+    pos.partial = Accumulator();
+    pos.skipped = 0;
+    if (is_best) pos.best_val_dyn = val_losses.dyn;
+    const std::string bytes = checkpoint_bytes(*model, optimizer, pos);
+    if (is_best) rbd::host::write_file_atomic(best_path, bytes);
+    rbd::host::write_file_atomic(last_path, bytes);
+    summary.train.push_back(train_losses);
+    summary.val.push_back(val_losses);
+    std::fprintf(stderr,
+                 "epoch %lld: train loss %.5g (dyn %.4g) | val loss %.5g (dyn %.4g)%s | %.1f windows/s\n",
+                 static_cast<long long>(pos.epoch), train_losses.total, train_losses.dyn, val_losses.total,
+                 val_losses.dyn, is_best ? " best" : "", windows_per_s);
+    if (pos.epoch < o.epochs && time_is_up()) {
+      summary.stopped_by_time = true;
+      break;
+    }
+  }
+  summary.epochs_done = pos.epoch;
+  summary.best_val_dyn = pos.best_val_dyn;
+  summary.windows_per_second = total_train_seconds > 0 ? total_windows / total_train_seconds : 0.0;
+  if (total_windows > 0) {
+    std::fprintf(stderr, "rbd-train: %.1f windows/s (%s, %d threads)%s; run in %s\n", summary.windows_per_second,
+                 o.device.c_str(), torch::get_num_threads(),
+                 summary.stopped_by_time ? ", stopped by --max-minutes (continue with --resume)" : "", run.c_str());
+  }
+  return summary;
+}
+
+std::map<std::string, std::vector<float>> read_checkpoint_tensors(const std::string& checkpoint_path) {
+  const fs::path run_dir = fs::path(checkpoint_path).parent_path();
+  const RunConfig config = read_run_config(run_dir.empty() ? "." : run_dir.string());
+  const auto model = load_model(config, checkpoint_path, torch::Device(torch::kCPU));
+  std::map<std::string, std::vector<float>> out;
+  auto put = [&](const std::string& name, const Tensor& t) {
+    const Tensor c = t.detach().to(torch::kCPU).to(torch::kFloat32).contiguous();
+    out[name] = std::vector<float>(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
+  };
+  for (const auto& p : model->named_parameters()) put(p.key(), p.value());
+  for (const auto& b : model->named_buffers()) put(b.key(), b.value());
+  return out;
+}
+
+}  // namespace rbd::trainer

@@ -1,0 +1,62 @@
+// Training: options, the run directory, checkpoints, resume. Torch-free
+// interface (the implementation is in train.cpp), so that the command-line
+// front end and the tests compile quickly.
+//
+// Run directory (docs/training.md):
+//   config.json        the options that define the run (checked on --resume)
+//   split.json         trajectory indices of train / val / test and the seed
+//   checkpoint_last.pt model, optimiser, epoch/batch position, RNG state
+//   checkpoint_best.pt the same at the epoch with the lowest validation L_dyn
+//   metrics.jsonl      one JSON object per finished epoch
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace rbd::trainer {
+
+struct TrainOptions {
+  std::string data_dir;
+  std::string model = "so3";        // so3 | lstm | node
+  std::string out_dir;
+  std::int64_t epochs = 100;
+  double max_minutes = 0.0;         // 0: no limit
+  std::int64_t batch = 256;
+  std::int64_t seq_len = 10;        // frames per training window (>= 3)
+  double lr = 1e-3;
+  double weight_decay = 1e-5;
+  double grad_clip = 1.0;
+  int threads = 0;                  // 0: LibTorch's default
+  std::string device = "cpu";       // cpu | cuda
+  std::uint64_t seed = 0;
+  bool resume = false;
+  std::string loss_preset;          // all | dyn | dyn-ae | dyn-latent; empty: all (so3), dyn-ae (baselines)
+  // Explicit weights override the preset; negative means "from the preset".
+  double w_ae = -1.0, w_dyn = -1.0, w_latent_r = -1.0, w_latent_pi = -1.0;
+  std::int64_t substeps = 1;        // RK4 steps per dt (so3, node)
+  bool progress = true;             // progress bar on stderr
+};
+
+struct EpochLosses {
+  double total = 0, ae = 0, dyn = 0, latent_r = 0, latent_pi = 0;
+};
+
+struct TrainSummary {
+  std::int64_t epochs_done = 0;       // completed epochs in the run directory
+  bool stopped_by_time = false;
+  std::vector<EpochLosses> train;     // per epoch trained in this call
+  std::vector<EpochLosses> val;
+  double windows_per_second = 0.0;    // mean over this call
+  double best_val_dyn = 0.0;
+};
+
+// Trains (or resumes) a run. Throws std::runtime_error with a clear message
+// on bad options, data or run directories.
+TrainSummary run_training(const TrainOptions& options);
+
+// All parameters and buffers of a checkpoint, by name (tests, tools).
+std::map<std::string, std::vector<float>> read_checkpoint_tensors(const std::string& checkpoint_path);
+
+}  // namespace rbd::trainer

@@ -1,0 +1,195 @@
+// End-to-end training on a tiny dataset written by the test itself: the
+// loss falls by a large factor, --resume continues exactly, evaluation runs
+// and reports, and bad run directories or options are refused clearly.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+#include <string>
+
+#include "eval.h"
+#include "train.h"
+#include "trainer_test_data.h"
+
+namespace {
+namespace fs = std::filesystem;
+namespace tr = rbd::trainer;
+
+class TinyRuns : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    root_ = (fs::temp_directory_path() / ("rbd_trainer_runs_" + std::to_string(::getpid()) + "_" +
+                                          ::testing::UnitTest::GetInstance()->current_test_info()->name()))
+                .string();
+    fs::remove_all(root_);
+    fs::create_directories(root_);
+  }
+  void TearDown() override { fs::remove_all(root_); }
+
+  tr::TrainOptions options(const std::string& data, const std::string& run) const {
+    tr::TrainOptions o;
+    o.data_dir = data;
+    o.out_dir = run;
+    o.threads = 1;  // bitwise reproducible and friendly to parallel ctest
+    o.progress = false;
+    return o;
+  }
+  std::string root_;
+};
+
+TEST_F(TinyRuns, So3OverfitsTinyDatasetAndEvaluates) {
+  rbd_test::TinyDataset spec;  // 8 trajectories of 16 frames
+  const std::string data = root_ + "/data";
+  rbd_test::write_tiny_dataset(data, spec);
+  tr::TrainOptions o = options(data, root_ + "/run");
+  o.epochs = 20;
+  o.batch = 8;
+  o.seq_len = 6;
+  o.lr = 3e-3;
+  const auto start = std::chrono::steady_clock::now();
+  const tr::TrainSummary s = tr::run_training(o);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  ASSERT_EQ(s.epochs_done, 20);
+  ASSERT_EQ(s.train.size(), 20u);
+  const double first = s.train.front().total, last = s.train.back().total;
+  std::printf("so3 overfit: train loss %.5g -> %.5g (factor %.1f), dyn %.4g -> %.4g, %.1f windows/s, %.1f s\n", first,
+              last, first / last, s.train.front().dyn, s.train.back().dyn, s.windows_per_second, seconds);
+  EXPECT_GT(first / last, 10.0) << "the training loss should fall by more than 10x on 5 training trajectories";
+  EXPECT_LT(s.train.back().dyn, 0.5 * s.train.front().dyn);
+  EXPECT_GT(s.windows_per_second, 0.0);
+
+  // Run directory contents.
+  for (const char* f : {"config.json", "split.json", "checkpoint_last.pt", "checkpoint_best.pt", "metrics.jsonl"}) {
+    EXPECT_TRUE(fs::exists(o.out_dir + "/" + f)) << f;
+  }
+  std::ifstream metrics(o.out_dir + "/metrics.jsonl");
+  std::string line;
+  int lines = 0;
+  while (std::getline(metrics, line)) {
+    const auto j = nlohmann::json::parse(line);
+    EXPECT_EQ(j.at("epoch").get<int>(), ++lines);
+    EXPECT_GT(j.at("windows_per_s").get<double>(), 0.0);
+    EXPECT_EQ(j.at("J_principal_moments").size(), 3u);
+  }
+  EXPECT_EQ(lines, 20);
+
+  // Evaluation on the test split.
+  tr::EvalOptions e;
+  e.run_dir = o.out_dir;
+  e.split = "test";
+  e.horizon = 10;
+  e.threads = 1;
+  e.json_path = root_ + "/report.json";
+  const tr::EvalReport r = tr::run_evaluation(e);
+  EXPECT_EQ(r.trajectories, 2);
+  EXPECT_EQ(r.per_step_mean_x1e3.size(), 10u);
+  EXPECT_TRUE(std::isfinite(r.pixel_mse_x1e3_mean));
+  EXPECT_TRUE(r.has_inertia);
+  std::ifstream in(e.json_path);
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j.at("split"), "test");
+  EXPECT_EQ(j.at("horizon"), 10);
+  EXPECT_TRUE(j.at("pixel_mse_x1e3").contains("mean"));
+  EXPECT_TRUE(j.at("pixel_mse_x1e3").contains("std"));
+  EXPECT_EQ(j.at("principal_moments").at("true"), (std::vector<double>{1.0 / 3.0, 2.0 / 3.0, 1.0}));
+  EXPECT_EQ(j.at("principal_moments").at("learned").size(), 3u);
+  EXPECT_TRUE(j.at("principal_moments").contains("max_rel_error"));
+  for (const char* f : {"per_step.csv", "per_step_mse.png", "strip.png", "report.json"}) {
+    EXPECT_TRUE(fs::exists(r.out_dir + "/" + f)) << f;
+  }
+  // A horizon longer than the trajectories is refused.
+  e.horizon = 15;
+  EXPECT_THROW(tr::run_evaluation(e), std::runtime_error);
+}
+
+TEST_F(TinyRuns, ResumeGivesTheSameParametersAsAnUninterruptedRun) {
+  rbd_test::TinyDataset spec;
+  spec.n = 6;
+  spec.steps = 7;
+  const std::string data = root_ + "/data";
+  rbd_test::write_tiny_dataset(data, spec);
+  for (const std::string model : {"so3", "lstm"}) {
+    tr::TrainOptions o = options(data, root_ + "/straight-" + model);
+    o.model = model;
+    o.epochs = 2;
+    o.batch = 4;
+    o.seq_len = 4;
+    tr::run_training(o);
+
+    tr::TrainOptions first = options(data, root_ + "/resumed-" + model);
+    first.model = model;
+    first.epochs = 1;
+    first.batch = 4;
+    first.seq_len = 4;
+    tr::run_training(first);
+    const auto after_one = tr::read_checkpoint_tensors(first.out_dir + "/checkpoint_last.pt");
+    tr::TrainOptions second = first;
+    second.epochs = 2;
+    second.resume = true;
+    const tr::TrainSummary s = tr::run_training(second);
+    EXPECT_EQ(s.epochs_done, 2);
+    EXPECT_EQ(s.train.size(), 1u);  // only epoch 2 ran in the resumed call
+
+    const auto a = tr::read_checkpoint_tensors(o.out_dir + "/checkpoint_last.pt");
+    const auto b = tr::read_checkpoint_tensors(second.out_dir + "/checkpoint_last.pt");
+    ASSERT_EQ(a.size(), b.size());
+    bool changed = false;
+    for (const auto& [name, values] : a) {
+      ASSERT_TRUE(b.count(name)) << name;
+      EXPECT_EQ(values, b.at(name)) << model << ": " << name << " differs after resume";
+      if (after_one.at(name) != values) changed = true;
+    }
+    EXPECT_TRUE(changed) << "epoch 2 changed nothing, so the comparison proves nothing";
+    // The resumed run's metrics hold both epochs once.
+    std::ifstream in(second.out_dir + "/metrics.jsonl");
+    std::string line;
+    int lines = 0;
+    while (std::getline(in, line)) ++lines;
+    EXPECT_EQ(lines, 2);
+  }
+}
+
+TEST_F(TinyRuns, RefusesToOverwriteAndChecksResumedOptions) {
+  rbd_test::TinyDataset spec;
+  spec.n = 4;
+  spec.steps = 4;
+  const std::string data = root_ + "/data";
+  rbd_test::write_tiny_dataset(data, spec);
+  tr::TrainOptions o = options(data, root_ + "/run");
+  o.epochs = 1;
+  o.batch = 4;
+  o.seq_len = 3;
+  o.model = "node";
+  tr::run_training(o);
+  try {
+    tr::run_training(o);
+    FAIL() << "an existing run was overwritten";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("--resume"), std::string::npos) << e.what();
+  }
+  tr::TrainOptions changed = o;
+  changed.resume = true;
+  changed.lr = 5e-4;
+  try {
+    tr::run_training(changed);
+    FAIL() << "resumed with a different learning rate";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("lr"), std::string::npos) << e.what();
+  }
+  tr::TrainOptions latent = options(data, root_ + "/latent");
+  latent.model = "lstm";
+  latent.loss_preset = "all";
+  EXPECT_THROW(tr::run_training(latent), std::runtime_error);
+  tr::TrainOptions cuda = options(data, root_ + "/cuda");
+  cuda.device = "gpu";
+  EXPECT_THROW(tr::run_training(cuda), std::runtime_error);
+}
+
+}  // namespace
