@@ -147,6 +147,23 @@ TEST_F(TinyRuns, ResumeGivesTheSameParametersAsAnUninterruptedRun) {
       if (after_one.at(name) != values) changed = true;
     }
     EXPECT_TRUE(changed) << "epoch 2 changed nothing, so the comparison proves nothing";
+    if (model == "so3") {
+      // Stopped by --max-minutes inside epoch 1 (after its first batch), then resumed.
+      tr::TrainOptions cut = options(data, root_ + "/cut-" + model);
+      cut.model = model;
+      cut.epochs = 2;
+      cut.batch = 4;
+      cut.seq_len = 4;
+      cut.max_minutes = 1e-9;
+      const tr::TrainSummary c = tr::run_training(cut);
+      EXPECT_TRUE(c.stopped_by_time);
+      EXPECT_EQ(c.epochs_done, 0);
+      cut.max_minutes = 0.0;
+      cut.resume = true;
+      EXPECT_EQ(tr::run_training(cut).epochs_done, 2);
+      const auto d = tr::read_checkpoint_tensors(cut.out_dir + "/checkpoint_last.pt");
+      for (const auto& [name, values] : a) EXPECT_EQ(values, d.at(name)) << "mid-epoch resume: " << name << " differs";
+    }
     // The resumed run's metrics hold both epochs once.
     std::ifstream in(second.out_dir + "/metrics.jsonl");
     std::string line;
