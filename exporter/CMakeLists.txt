@@ -9,6 +9,7 @@ target_compile_options(rbd_exporter_core PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall
 
 # The checkpoint reader needs the LibTorch trainer.
 if(RBD_WITH_TORCH AND TARGET rbd::trainer)
+  find_package(CLI11 CONFIG REQUIRED)
   add_executable(rbd-export export_main.cpp)
   target_link_libraries(rbd-export PRIVATE rbd::exporter_core rbd::trainer CLI11::CLI11)
   target_compile_options(rbd-export PRIVATE -Wall -Wextra)

@@ -3,3 +3,6 @@
 add_subdirectory(common)
 find_package(CLI11 CONFIG REQUIRED)
 add_subdirectory(datagen)
+if(RBD_WITH_TORCH)
+  add_subdirectory(trainer)
+endif()

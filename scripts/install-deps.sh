@@ -19,9 +19,12 @@ PACKAGES=(
   libgtest-dev        # unit tests
   libeigen3-dev       # double-precision reference math (tests, data generation)
   libcli11-dev        # command lines of the host tools
-  libopencv-dev       # image down-sampling and PNG output of the host tools
-  nlohmann-json3-dev  # meta.json and reports
+  libflatbuffers-dev  # the model file format: header-only reader (runtime) and builder (exporter)
+  flatbuffers-compiler # flatc: regenerating the schema header, decoding models to JSON
+  libopencv-dev       # image down-sampling, PNG output, the evaluation's strips and plots
+  nlohmann-json3-dev  # JSON: dataset meta.json, run configs, metrics, reports
   python3-numpy       # the test that opens datasets with numpy, as users do
+  libtorch-dev        # LibTorch (C++ PyTorch): the trainer's networks, autograd, optimiser
 )
 
 package_names() { printf '%s\n' "${PACKAGES[@]}"; }
