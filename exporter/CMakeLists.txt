@@ -10,7 +10,12 @@ target_compile_options(rbd_exporter_core PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall
 # The checkpoint reader needs the LibTorch trainer.
 if(RBD_WITH_TORCH AND TARGET rbd::trainer)
   find_package(CLI11 CONFIG REQUIRED)
+  add_library(rbd_exporter_torch STATIC torch_networks.cpp)
+  add_library(rbd::exporter_torch ALIAS rbd_exporter_torch)
+  target_include_directories(rbd_exporter_torch PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(rbd_exporter_torch PUBLIC rbd::exporter_core rbd::trainer)
+  target_compile_options(rbd_exporter_torch PRIVATE -Wall -Wextra)
   add_executable(rbd-export export_main.cpp)
-  target_link_libraries(rbd-export PRIVATE rbd::exporter_core rbd::trainer CLI11::CLI11)
+  target_link_libraries(rbd-export PRIVATE rbd::exporter_torch CLI11::CLI11)
   target_compile_options(rbd-export PRIVATE -Wall -Wextra)
 endif()

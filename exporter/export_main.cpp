@@ -21,122 +21,10 @@
 #include "rbd/predictor.h"
 #include "rbd/so3.h"
 #include "run_io.h"
+#include "torch_networks.h"
 
 namespace {
 namespace fs = std::filesystem;
-using rbd::exporter::BatchNorm;
-using rbd::exporter::FloatLayer;
-using rbd::exporter::FloatNetwork;
-using rbd::exporter::LayerType;
-
-using Params = std::map<std::string, torch::Tensor>;
-
-std::vector<float> values(const Params& p, const std::string& name) {
-  const auto it = p.find(name);
-  if (it == p.end()) {
-    throw std::runtime_error("checkpoint has no tensor '" + name + "' (not an so3 run of this trainer version?)");
-  }
-  const torch::Tensor t = it->second.detach().to(torch::kCPU, torch::kFloat32).contiguous();
-  return std::vector<float>(t.data_ptr<float>(), t.data_ptr<float>() + t.numel());
-}
-
-BatchNorm batchnorm(const Params& p, const std::string& prefix) {
-  BatchNorm bn;
-  for (auto [field, dst] : {std::pair{"weight", &bn.gamma}, std::pair{"bias", &bn.beta},
-                            std::pair{"running_mean", &bn.mean}, std::pair{"running_var", &bn.var}}) {
-    const std::vector<float> v = values(p, prefix + "." + field);
-    dst->assign(v.begin(), v.end());
-  }
-  bn.eps = 1e-5;  // LibTorch's default, which the trainer uses
-  return bn;
-}
-
-FloatLayer conv(const Params& p, const std::string& prefix, std::uint32_t in, std::uint32_t out, std::uint32_t pad) {
-  FloatLayer l;
-  l.type = LayerType::kConv2d;
-  l.name = prefix;
-  l.in_channels = in;
-  l.out_channels = out;
-  l.kernel = 3;
-  l.padding = pad;
-  l.weights = values(p, prefix + ".weight");
-  l.bias = values(p, prefix + ".bias");
-  return l;
-}
-
-FloatLayer dense(const Params& p, const std::string& prefix, std::uint32_t in, std::uint32_t out) {
-  FloatLayer l;
-  l.type = LayerType::kDense;
-  l.name = prefix;
-  l.in_features = in;
-  l.out_features = out;
-  l.weights = values(p, prefix + ".weight");
-  l.bias = values(p, prefix + ".bias");
-  return l;
-}
-
-FloatLayer op(LayerType type, const std::string& name) {
-  FloatLayer l;
-  l.type = type;
-  l.name = name;
-  if (type == LayerType::kActivation) {
-    l.activation = rbd::exporter::Activation::kElu;
-  }
-  return l;
-}
-
-// The trainer's networks (host_trainer/trainer/models.cpp) as runtime
-// layers, with each BatchNorm folded into the next linear layer where that
-// is exact and kept as a channel affine where it is not.
-FloatNetwork encoder_network(const Params& p) {
-  FloatLayer conv3 = conv(p, "encoder.conv3", 16, 32, 0);
-  rbd::exporter::fold_batchnorm_into_next(batchnorm(p, "encoder.bn1"), 144, &conv3);  // after pool, unpadded conv
-  FloatLayer dense1 = dense(p, "encoder.dense1", 512, 120);
-  rbd::exporter::fold_batchnorm_into_next(batchnorm(p, "encoder.bn2"), 16, &dense1);  // 32 x 4 x 4 flattened
-  FloatLayer dense2 = dense(p, "encoder.dense2", 120, 84);
-  rbd::exporter::fold_batchnorm_into_next(batchnorm(p, "encoder.bn3"), 1, &dense2);
-  FloatNetwork n;
-  n.input = {3, 28, 28};
-  n.layers = {conv(p, "encoder.conv1", 3, 16, 0), op(LayerType::kActivation, "elu1"),
-              conv(p, "encoder.conv2", 16, 16, 0), op(LayerType::kActivation, "elu2"),
-              op(LayerType::kMaxPool2d, "pool1"),   conv3,
-              op(LayerType::kActivation, "elu3"),   conv(p, "encoder.conv4", 32, 32, 0),
-              op(LayerType::kActivation, "elu4"),   op(LayerType::kMaxPool2d, "pool2"),
-              dense1,                               op(LayerType::kActivation, "elu5"),
-              dense2,                               op(LayerType::kActivation, "elu6"),
-              dense(p, "encoder.dense3", 84, 6)};
-  return n;
-}
-
-FloatNetwork decoder_network(const Params& p) {
-  FloatLayer dense3 = dense(p, "decoder.dense3", 120, 512);
-  dense3.output_view = rbd::exporter::TensorShape{32, 4, 4};
-  FloatLayer conv3 = conv(p, "decoder.conv3", 16, 16, 0);
-  // bn2 -> up-sampling -> unpadded conv3: exact to fold (up-sampling copies values).
-  rbd::exporter::fold_batchnorm_into_next(batchnorm(p, "decoder.bn2"), 0, &conv3);
-  FloatNetwork n;
-  n.input = {6, 1, 1};
-  n.layers = {dense(p, "decoder.dense1", 6, 84),
-              op(LayerType::kActivation, "elu1"),
-              dense(p, "decoder.dense2", 84, 120),
-              op(LayerType::kActivation, "elu2"),
-              dense3,
-              op(LayerType::kActivation, "elu3"),
-              op(LayerType::kUpsample, "up1"),
-              conv(p, "decoder.conv1", 32, 32, 1),
-              op(LayerType::kActivation, "elu4"),
-              // bn1 -> up-sampling -> conv2 with zero padding: not foldable.
-              rbd::exporter::batchnorm_as_affine(batchnorm(p, "decoder.bn1"), "bn1"),
-              op(LayerType::kUpsample, "up2"),
-              conv(p, "decoder.conv2", 32, 16, 1),
-              op(LayerType::kActivation, "elu5"),
-              op(LayerType::kUpsample, "up3"),
-              conv3,
-              op(LayerType::kActivation, "elu6"),
-              conv(p, "decoder.conv4", 16, 3, 0)};
-  return n;
-}
-
 std::string fnv1a_files(const std::string& dir) {
   std::uint64_t h = 0xcbf29ce484222325ull;
   for (const char* f : {"meta.json", "images.npy", "quat.npy", "pi.npy", "omega.npy"}) {
@@ -249,9 +137,6 @@ int main(int argc, char** argv) {
     const std::string ckpt = run_dir + "/checkpoint_" + checkpoint + ".pt";
     auto model = rbd::trainer::load_model(cfg, ckpt, torch::kCPU);
     model->eval();
-    Params params;
-    for (const auto& kv : model->named_parameters()) params[kv.key()] = kv.value();
-    for (const auto& kv : model->named_buffers()) params[kv.key()] = kv.value();
 
     const rbd::trainer::Dataset data(cfg.data_dir);
     std::ifstream split_in(run_dir + "/split.json");
@@ -259,8 +144,8 @@ int main(int argc, char** argv) {
     const rbd::trainer::Split split = rbd::trainer::split_from_json(nlohmann::json::parse(split_in));
 
     rbd::exporter::ModelSpec spec;
-    spec.encoder = encoder_network(params);
-    spec.decoder = decoder_network(params);
+    spec.encoder = rbd::exporter::torch_encoder_network(*model);
+    spec.decoder = rbd::exporter::torch_decoder_network(*model);
     const torch::Tensor J = model->inertia().to(torch::kCPU, torch::kFloat64).contiguous();
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) spec.J(r, c) = J[r][c].item<double>();

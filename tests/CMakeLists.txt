@@ -62,6 +62,8 @@ if(RBD_WITH_TORCH)
   rbd_trainer_test(trainer_so3_test)
   rbd_trainer_test(trainer_data_test)
   rbd_trainer_test(trainer_training_test)
+  rbd_trainer_test(export_test)
+  target_link_libraries(export_test PRIVATE rbd::exporter_torch rbd::datagen)
 endif()
 
 # The flight library must reference no heap, exception or libm transcendental

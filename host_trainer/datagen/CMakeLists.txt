@@ -5,7 +5,7 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 
-add_library(rbd_datagen STATIC portable_random.cpp mesh.cpp bodies.cpp simulate.cpp render.cpp dataset.cpp)
+add_library(rbd_datagen STATIC portable_random.cpp mesh.cpp bodies.cpp simulate.cpp render.cpp generate.cpp)
 add_library(rbd::datagen ALIAS rbd_datagen)
 target_include_directories(rbd_datagen PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(rbd_datagen PUBLIC Eigen3::Eigen rbd::host_common ${OpenCV_LIBS} nlohmann_json::nlohmann_json

@@ -9,7 +9,7 @@
 #include <thread>
 
 #include "bodies.h"
-#include "dataset.h"
+#include "generate.h"
 #include "progress.h"
 
 namespace {

@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "bodies.h"
-#include "dataset.h"
+#include "generate.h"
 #include "portable_random.h"
 #include "render.h"
 #include "simulate.h"

@@ -1,4 +1,4 @@
-#include "dataset.h"
+#include "generate.h"
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
