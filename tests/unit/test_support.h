@@ -9,6 +9,7 @@
 #include <cstring>
 #include <random>
 
+#include "golden/golden_runtime.h"
 #include "rbd/linalg.h"
 
 namespace rbd_test {
@@ -82,21 +83,8 @@ inline std::int64_t ulp_distance(float a, float b) {
   return d < 0 ? -d : d;
 }
 
-// FNV-1a 64 over the bit patterns of floats: a hash that changes with any bit.
-class BitHash {
- public:
-  void add(float f) {
-    std::uint32_t bits = 0;
-    std::memcpy(&bits, &f, sizeof bits);
-    for (int i = 0; i < 4; ++i) {
-      hash_ ^= (bits >> (8 * i)) & 0xffu;
-      hash_ *= 0x100000001b3ull;
-    }
-  }
-  std::uint64_t value() const { return hash_; }
-
- private:
-  std::uint64_t hash_ = 0xcbf29ce484222325ull;
-};
+// FNV-1a 64 over the bit patterns of floats (one definition, shared with
+// the golden checks of every target).
+using BitHash = rbd_golden::BitHash;
 
 }  // namespace rbd_test

@@ -1,0 +1,161 @@
+// Golden bit patterns of the flight runtime: the computations and their
+// committed hashes, shared by every target.
+//
+// The GoogleTest suite (tests/unit/determinism_test.cpp) runs this code; it
+// needs nothing but the runtime, so a cross or bare-metal build can run the
+// very same code and check one set of committed values on every compiler,
+// -O level and CPU. The expected hashes
+// are the contract: a target that disagrees has found a determinism bug; a
+// change to a value needs a commit that says why.
+//
+// Heap-free and library-free on purpose (no std::vector, no gtest, no stdio):
+// every buffer is a fixed-size array the caller owns, every loop has a
+// compile-time bound.
+#pragma once
+
+#include <cstdint>
+#include <cstring>
+
+#include "rbd/detmath.h"
+#include "rbd/dynamics.h"
+#include "rbd/so3.h"
+#include "rbd/status.h"
+
+namespace rbd_golden {
+
+// FNV-1a 64 over the bit patterns of floats (little-endian byte order of the
+// IEEE 754 encoding, whatever the CPU's): a hash that changes with any bit.
+class BitHash {
+ public:
+  void add(float f) noexcept {
+    std::uint32_t bits = 0;
+    std::memcpy(&bits, &f, sizeof bits);
+    for (int i = 0; i < 4; ++i) {
+      hash_ ^= (bits >> (8 * i)) & 0xffu;
+      hash_ *= 0x100000001b3ull;
+    }
+  }
+  std::uint64_t value() const noexcept { return hash_; }
+
+ private:
+  std::uint64_t hash_ = 0xcbf29ce484222325ull;
+};
+
+// The committed values (produced on x86-64 by gcc 12 -O3, gcc -O0 and
+// clang-14 -O2, which agree).
+inline constexpr std::uint64_t kRolloutHash = 0x126e7060b8b58ff0ull;
+inline constexpr std::uint64_t kSo3Hash = 0xb7eaa04a65965558ull;
+inline constexpr std::uint64_t kDetmathHash = 0xe94bc43a65972ff9ull;
+
+inline constexpr std::uint32_t kRolloutSteps = 1000;
+
+// A hash and the first non-ok status of a runtime call that must succeed
+// (kOk if all did). The hash is computed to the end either way, so a failing
+// target still reports what it got.
+struct Outcome {
+  std::uint64_t hash;
+  rbd::Status status;
+};
+
+// Caller-owned memory for the checks (28 KB; static storage on bare metal).
+struct Workspace {
+  rbd::RigidBodyState rollout[kRolloutSteps];
+};
+
+namespace detail {
+inline void keep_first_failure(rbd::Status s, rbd::Status* first) noexcept {
+  if (*first == rbd::Status::kOk) {
+    *first = s;
+  }
+}
+}  // namespace detail
+
+// The uniform prism tumbling about a generic axis, 1,000 steps of 1e-3 s;
+// hashes q and Pi of every step.
+inline Outcome rollout_hash(Workspace& ws) noexcept {
+  rbd::Status first = rbd::Status::kOk;
+  rbd::Inertia inertia{};
+  const rbd::Mat3 J{{{0.41666666f, 0.0f, 0.0f}, {0.0f, 1.4166666f, 0.0f}, {0.0f, 0.0f, 1.6666666f}}};
+  detail::keep_first_failure(rbd::make_inertia(J, &inertia), &first);
+  const rbd::RigidBodyState initial{{0.5f, -0.5f, 0.5f, 0.5f}, {28.0f, 30.0f, -28.5f}};
+  detail::keep_first_failure(rbd::rollout(initial, inertia, {1e-3f, 1}, kRolloutSteps, ws.rollout, kRolloutSteps),
+                             &first);
+  BitHash h;
+  for (std::uint32_t i = 0; i < kRolloutSteps; ++i) {
+    const rbd::RigidBodyState& s = ws.rollout[i];
+    h.add(s.inertial_q_body.w);
+    h.add(s.inertial_q_body.x);
+    h.add(s.inertial_q_body.y);
+    h.add(s.inertial_q_body.z);
+    h.add(s.pi_body.x);
+    h.add(s.pi_body.y);
+    h.add(s.pi_body.z);
+  }
+  return {h.value(), first};
+}
+
+// A fixed sweep of encoder-like 6-vectors through S^2 x S^2, Shepperd, the
+// log map and the two-frame velocity. A degenerate input (s2s2 status not
+// ok) is part of the sweep and hashes as -1.
+inline Outcome so3_hash() noexcept {
+  rbd::Status first = rbd::Status::kOk;
+  BitHash h;
+  rbd::Mat3 previous = rbd::identity();
+  for (int i = 0; i < 2000; ++i) {
+    const float t = static_cast<float>(i) * 0.01f;
+    // Inputs from exact float operations only (no libm), so the inputs are
+    // the same bits everywhere too.
+    const float z[6] = {1.0f - t * 0.5f, t * t * 0.1f - 1.0f, 0.3f + t, -t, 2.0f - t * 0.25f, t * 0.75f - 0.5f};
+    rbd::Mat3 R{};
+    if (rbd::s2s2_to_rotation(z, &R) != rbd::Status::kOk) {
+      h.add(-1.0f);
+      continue;
+    }
+    rbd::Quat q{};
+    detail::keep_first_failure(rbd::shepperd_quaternion(R, &q), &first);
+    rbd::Vec3 omega{};
+    detail::keep_first_failure(rbd::body_angular_velocity(previous, R, 1e-3f, &omega), &first);
+    const float values[7] = {q.w, q.x, q.y, q.z, omega.x, omega.y, omega.z};
+    for (float f : values) {
+      h.add(f);
+    }
+    previous = R;
+  }
+  return {h.value(), first};
+}
+
+// acos, atan2 and atan of the runtime's detmath at 10,001 points each.
+inline Outcome detmath_hash() noexcept {
+  BitHash h;
+  for (int i = -5000; i <= 5000; ++i) {
+    const float x = static_cast<float>(i) / 5000.0f;
+    h.add(rbd::detmath::acos(x));
+    h.add(rbd::detmath::atan2(x, 1.0f - x * x * 0.5f));
+    h.add(rbd::detmath::atan(x * 300.0f));
+  }
+  return {h.value(), rbd::Status::kOk};
+}
+
+// One golden check: what was expected and what this target computed.
+struct Check {
+  const char* name;
+  std::uint64_t expected;
+  Outcome got;
+  bool passed() const noexcept { return got.status == rbd::Status::kOk && got.hash == expected; }
+};
+
+inline constexpr int kRuntimeCheckCount = 3;
+
+// Runs the runtime's golden checks into checks[]; returns how many failed.
+inline int run_runtime_checks(Workspace& ws, Check (&checks)[kRuntimeCheckCount]) noexcept {
+  checks[0] = {"rollout", kRolloutHash, rollout_hash(ws)};
+  checks[1] = {"so3", kSo3Hash, so3_hash()};
+  checks[2] = {"detmath", kDetmathHash, detmath_hash()};
+  int failed = 0;
+  for (const Check& c : checks) {
+    failed += c.passed() ? 0 : 1;
+  }
+  return failed;
+}
+
+}  // namespace rbd_golden
