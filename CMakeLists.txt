@@ -10,6 +10,11 @@ option(RBD_BUILD_TESTS "Build the unit tests (GoogleTest, Eigen reference)" ON)
 option(RBD_BUILD_HOST_TOOLS "Build the host command-line tools (CLI11)" ON)
 option(RBD_WITH_TORCH "Build the LibTorch parts (trainer, exporter, benchmarks)" OFF)
 
+if(CMAKE_CROSSCOMPILING AND (RBD_BUILD_HOST_TOOLS OR RBD_WITH_TORCH))
+  message(FATAL_ERROR "rbd: a cross build holds the runtime and its tests only: "
+                      "set RBD_BUILD_HOST_TOOLS=OFF and RBD_WITH_TORCH=OFF (the cross presets do)")
+endif()
+
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)

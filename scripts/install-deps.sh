@@ -22,6 +22,11 @@ PACKAGES=(
   libopencv-dev       # image down-sampling and PNG output of the host tools
   nlohmann-json3-dev  # meta.json and reports
   python3-numpy       # the test that opens datasets with numpy, as users do
+  googletest          # GoogleTest sources, built by each cross build with its compiler
+  g++-aarch64-linux-gnu    # cross compiler: 64-bit Arm Linux (preset cross-aarch64)
+  g++-arm-linux-gnueabihf  # cross compiler: 32-bit Arm Linux, hard float (cross-armhf)
+  g++-riscv64-linux-gnu    # cross compiler: 64-bit RISC-V Linux (cross-riscv64)
+  qemu-user           # runs the Linux cross builds' tests (qemu-aarch64, qemu-arm, qemu-riscv64)
 )
 
 package_names() { printf '%s\n' "${PACKAGES[@]}"; }

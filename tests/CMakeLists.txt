@@ -1,5 +1,31 @@
-find_package(GTest REQUIRED)
-find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+# The flight library must reference no heap, exception or libm transcendental
+# symbol, on every target. The check runs on the real archive (with the
+# target's nm), and on a deliberately bad archive that it must reject (so a
+# broken check cannot pass silently).
+add_test(NAME runtime_symbols_no_heap_no_exceptions_no_libm
+  COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:rbd_runtime>
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
+add_library(rbd_symbol_check_bad STATIC EXCLUDE_FROM_ALL symbol_check/bad_symbols.cpp)
+add_test(NAME runtime_symbols_check_rejects_bad_library_build
+  COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target rbd_symbol_check_bad)
+set_tests_properties(runtime_symbols_check_rejects_bad_library_build PROPERTIES FIXTURES_SETUP bad_symbol_lib)
+add_test(NAME runtime_symbols_check_rejects_bad_library
+  COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:rbd_symbol_check_bad>
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
+set_tests_properties(runtime_symbols_check_rejects_bad_library PROPERTIES
+  WILL_FAIL TRUE FIXTURES_REQUIRED bad_symbol_lib)
+set_tests_properties(runtime_symbols_no_heap_no_exceptions_no_libm
+  runtime_symbols_check_rejects_bad_library_build runtime_symbols_check_rejects_bad_library
+  PROPERTIES LABELS unit)
+
+if(CMAKE_CROSSCOMPILING)
+  include(RbdCrossTestDeps)
+  # Proves that the cross build sees none of the host's system headers.
+  add_library(rbd_cross_header_check OBJECT cross/host_headers_hidden.cpp)
+else()
+  find_package(GTest REQUIRED)
+  find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+endif()
 include(GoogleTest)
 
 # Unit tests of the flight runtime against an independent double-precision
@@ -37,21 +63,3 @@ if(RBD_BUILD_HOST_TOOLS)
   set_tests_properties(datagen_cli PROPERTIES LABELS unit)
 endif()
 
-# The flight library must reference no heap, exception or libm transcendental
-# symbol. The check runs on the real archive, and on a deliberately bad
-# archive that it must reject (so a broken check cannot pass silently).
-add_test(NAME runtime_symbols_no_heap_no_exceptions_no_libm
-  COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:rbd_runtime>
-          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
-add_library(rbd_symbol_check_bad STATIC EXCLUDE_FROM_ALL symbol_check/bad_symbols.cpp)
-add_test(NAME runtime_symbols_check_rejects_bad_library_build
-  COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target rbd_symbol_check_bad)
-set_tests_properties(runtime_symbols_check_rejects_bad_library_build PROPERTIES FIXTURES_SETUP bad_symbol_lib)
-add_test(NAME runtime_symbols_check_rejects_bad_library
-  COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:rbd_symbol_check_bad>
-          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
-set_tests_properties(runtime_symbols_check_rejects_bad_library PROPERTIES
-  WILL_FAIL TRUE FIXTURES_REQUIRED bad_symbol_lib)
-set_tests_properties(runtime_symbols_no_heap_no_exceptions_no_libm
-  runtime_symbols_check_rejects_bad_library_build runtime_symbols_check_rejects_bad_library
-  PROPERTIES LABELS unit)

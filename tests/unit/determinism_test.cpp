@@ -2,7 +2,8 @@
 // every compiler, -O level and CPU. The computations and the committed hashes
 // live in tests/golden/golden_runtime.h, heap-free and gtest-free so that
 // every target, bare metal included, can check the same values.
-// `./rbd test` runs this test under gcc -O3, gcc -O0 and clang -O2.
+// `./rbd test` runs this test under gcc -O0/-O2/-O3 and clang -O2 on the host
+// and under qemu-user for aarch64, armhf and riscv64.
 #include <gtest/gtest.h>
 
 #include <cstdint>
