@@ -10,9 +10,19 @@ option(RBD_BUILD_TESTS "Build the unit tests (GoogleTest, Eigen reference)" ON)
 option(RBD_BUILD_HOST_TOOLS "Build the host command-line tools (CLI11)" ON)
 option(RBD_WITH_TORCH "Build the LibTorch parts (trainer, exporter, benchmarks)" OFF)
 
+# Bare metal (toolchains/arm-none-eabi-*.cmake) has no operating system: it
+# builds the runtime, the firmware examples and their checks, nothing else.
+set(RBD_BARE_METAL OFF)
+if(CMAKE_SYSTEM_NAME STREQUAL "Generic")
+  set(RBD_BARE_METAL ON)
+endif()
+option(RBD_BUILD_FIRMWARE "Build the bare-metal firmware examples (bare-metal toolchains only)" ${RBD_BARE_METAL})
 if(CMAKE_CROSSCOMPILING AND (RBD_BUILD_HOST_TOOLS OR RBD_WITH_TORCH))
   message(FATAL_ERROR "rbd: a cross build holds the runtime and its tests only: "
                       "set RBD_BUILD_HOST_TOOLS=OFF and RBD_WITH_TORCH=OFF (the cross presets do)")
+endif()
+if(RBD_BUILD_FIRMWARE AND NOT RBD_BARE_METAL)
+  message(FATAL_ERROR "rbd: RBD_BUILD_FIRMWARE needs a bare-metal toolchain (toolchains/arm-none-eabi-*.cmake)")
 endif()
 
 set(CMAKE_CXX_STANDARD 17)
@@ -43,4 +53,8 @@ endif()
 if(RBD_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+
+if(RBD_BUILD_FIRMWARE)
+  add_subdirectory(firmware_examples/cortex_m_qemu)
 endif()

@@ -27,6 +27,10 @@ PACKAGES=(
   g++-arm-linux-gnueabihf  # cross compiler: 32-bit Arm Linux, hard float (cross-armhf)
   g++-riscv64-linux-gnu    # cross compiler: 64-bit RISC-V Linux (cross-riscv64)
   qemu-user           # runs the Linux cross builds' tests (qemu-aarch64, qemu-arm, qemu-riscv64)
+  gcc-arm-none-eabi   # bare-metal Cortex-M compiler and binutils (cortex-m4f, cortex-m3)
+  libnewlib-arm-none-eabi          # its C library (string functions, soft sqrtf)
+  libstdc++-arm-none-eabi-newlib   # its C++ standard library headers (<cstdint>, <limits>, ...)
+  qemu-system-arm     # runs the firmware images on the mps2-an386 / mps2-an385 boards
 )
 
 package_names() { printf '%s\n' "${PACKAGES[@]}"; }

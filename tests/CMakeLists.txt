@@ -14,9 +14,22 @@ add_test(NAME runtime_symbols_check_rejects_bad_library
           -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
 set_tests_properties(runtime_symbols_check_rejects_bad_library PROPERTIES
   WILL_FAIL TRUE FIXTURES_REQUIRED bad_symbol_lib)
+# The image mode (allow-list, used on firmware images) must reject it too.
+add_test(NAME runtime_symbols_image_check_rejects_bad_objects
+  COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DELF=$<TARGET_FILE:rbd_symbol_check_bad>
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
+set_tests_properties(runtime_symbols_image_check_rejects_bad_objects PROPERTIES
+  WILL_FAIL TRUE FIXTURES_REQUIRED bad_symbol_lib)
 set_tests_properties(runtime_symbols_no_heap_no_exceptions_no_libm
   runtime_symbols_check_rejects_bad_library_build runtime_symbols_check_rejects_bad_library
+  runtime_symbols_image_check_rejects_bad_objects
   PROPERTIES LABELS unit)
+
+# Bare metal has no GoogleTest: there the firmware image runs the golden
+# checks (firmware_examples/cortex_m_qemu).
+if(CMAKE_SYSTEM_NAME STREQUAL "Generic")
+  return()
+endif()
 
 if(CMAKE_CROSSCOMPILING)
   include(RbdCrossTestDeps)

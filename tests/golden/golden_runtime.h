@@ -1,10 +1,10 @@
 // Golden bit patterns of the flight runtime: the computations and their
 // committed hashes, shared by every target.
 //
-// The GoogleTest suite (tests/unit/determinism_test.cpp) runs this code; it
-// needs nothing but the runtime, so a cross or bare-metal build can run the
-// very same code and check one set of committed values on every compiler,
-// -O level and CPU. The expected hashes
+// The same code runs in the GoogleTest suite (tests/unit/determinism_test.cpp,
+// on the host and under qemu-user for each Linux cross target) and in the
+// bare-metal image (firmware_examples/cortex_m_qemu), so one set of committed
+// values is checked on every compiler, -O level and CPU. The expected hashes
 // are the contract: a target that disagrees has found a determinism bug; a
 // change to a value needs a commit that says why.
 //

@@ -1,7 +1,7 @@
 // Golden bit patterns: the runtime's float results must be the same bits on
 // every compiler, -O level and CPU. The computations and the committed hashes
-// live in tests/golden/golden_runtime.h, heap-free and gtest-free so that
-// every target, bare metal included, can check the same values.
+// live in tests/golden/golden_runtime.h, shared with the bare-metal image
+// (firmware_examples/cortex_m_qemu), so every target checks the same values.
 // `./rbd test` runs this test under gcc -O0/-O2/-O3 and clang -O2 on the host
 // and under qemu-user for aarch64, armhf and riscv64.
 #include <gtest/gtest.h>

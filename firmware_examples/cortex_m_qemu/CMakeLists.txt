@@ -1,0 +1,70 @@
+# Bare-metal golden checks for the MPS2 boards under QEMU (Cortex-M4F on
+# mps2-an386, Cortex-M3 on mps2-an385): startup code, linker script and
+# semihosting console of board/mps2, the application of app/, the runtime,
+# and nothing of the C library but what the checks reach (string functions,
+# libgcc's helpers, on the M3 newlib's sqrtf).
+set(RBD_QEMU_MACHINE "" CACHE STRING "QEMU machine that runs the firmware (mps2-an386, mps2-an385)")
+set(RBD_QEMU_CPU "${RBD_ARM_CPU}" CACHE STRING "QEMU CPU that runs the firmware (cortex-m4, cortex-m3)")
+set(RBD_FIRMWARE_TARGET_NAME "${RBD_ARM_CPU}" CACHE STRING "CPU name the firmware prints")
+if(NOT RBD_QEMU_MACHINE OR NOT RBD_QEMU_CPU)
+  message(FATAL_ERROR "rbd: set RBD_QEMU_MACHINE and RBD_QEMU_CPU (the cortex-m4f and cortex-m3 presets do)")
+endif()
+
+set(board_dir ${CMAKE_CURRENT_SOURCE_DIR}/board/mps2)
+set(linker_script ${board_dir}/mps2.ld)
+
+set_source_files_properties(${board_dir}/startup.cpp PROPERTIES COMPILE_OPTIONS -fno-tree-loop-distribute-patterns)
+
+# One image per variant: the real one, and one that must fail (it flips an
+# expected hash), which proves that a mismatch reaches the exit status.
+function(rbd_firmware_image name)
+  add_executable(${name}
+    app/main.cpp
+    ${board_dir}/startup.cpp
+    ${board_dir}/semihosting_console.cpp)
+  set_target_properties(${name} PROPERTIES SUFFIX .elf)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests)
+  target_compile_definitions(${name} PRIVATE RBD_FIRMWARE_TARGET="${RBD_FIRMWARE_TARGET_NAME}" ${ARGN})
+  target_compile_options(${name} PRIVATE ${RBD_FLIGHT_COMPILE_OPTIONS} -fno-threadsafe-statics)
+  target_link_libraries(${name} PRIVATE rbd::runtime)
+  # No C library start-up files and no default libraries: only what is named
+  # here is linked, and the symbol check says which parts of it may be used.
+  target_link_options(${name} PRIVATE
+    -nostartfiles -nostdlib -T ${linker_script} -Wl,--gc-sections
+    -Wl,-Map=$<TARGET_FILE_DIR:${name}>/${name}.map -Wl,--print-memory-usage)
+  target_link_libraries(${name} PRIVATE -Wl,--start-group c_nano m gcc -Wl,--end-group)
+  set_target_properties(${name} PROPERTIES LINK_DEPENDS ${linker_script})
+endfunction()
+
+rbd_firmware_image(rbd-golden-firmware)
+rbd_firmware_image(rbd-golden-firmware-mismatch RBD_FIRMWARE_EXPECT_MISMATCH)
+
+if(RBD_BUILD_TESTS)
+  find_program(RBD_QEMU_SYSTEM_ARM qemu-system-arm REQUIRED)
+  set(qemu_args -M ${RBD_QEMU_MACHINE} -cpu ${RBD_QEMU_CPU} -nographic -monitor none -semihosting)
+  function(rbd_firmware_test name image expect_status)
+    add_test(NAME ${name}
+      COMMAND ${CMAKE_COMMAND} -DQEMU=${RBD_QEMU_SYSTEM_ARM} "-DQEMU_ARGS=${qemu_args}"
+              -DELF=$<TARGET_FILE:${image}> -DEXPECT_STATUS=${expect_status}
+              -P ${CMAKE_CURRENT_SOURCE_DIR}/run_in_qemu.cmake)
+    set_tests_properties(${name} PROPERTIES LABELS unit TIMEOUT 120)
+  endfunction()
+  rbd_firmware_test(firmware_golden_checks_${RBD_QEMU_CPU} rbd-golden-firmware 0)
+  rbd_firmware_test(firmware_golden_mismatch_fails_${RBD_QEMU_CPU} rbd-golden-firmware-mismatch 1)
+
+  # The image may hold nothing but our code and the allow-listed libgcc/newlib
+  # symbols (tests/check_runtime_symbols.cmake, with the target's nm).
+  add_test(NAME firmware_symbols_${RBD_QEMU_CPU}
+    COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DELF=$<TARGET_FILE:rbd-golden-firmware>
+            -P ${PROJECT_SOURCE_DIR}/tests/check_runtime_symbols.cmake)
+  set_tests_properties(firmware_symbols_${RBD_QEMU_CPU} PROPERTIES LABELS unit)
+endif()
+
+# `./rbd footprint`: text/data/bss of the image and of the runtime.
+find_program(RBD_ARM_SIZE arm-none-eabi-size REQUIRED)
+add_custom_target(footprint
+  COMMAND ${CMAKE_COMMAND} -DSIZE=${RBD_ARM_SIZE} -DNM=${CMAKE_NM} -DELF=$<TARGET_FILE:rbd-golden-firmware>
+          -DLIB=$<TARGET_FILE:rbd_runtime> -DTARGET=${RBD_FIRMWARE_TARGET_NAME}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/footprint.cmake
+  DEPENDS rbd-golden-firmware rbd_runtime
+  VERBATIM)

@@ -1,0 +1,73 @@
+// Bare-metal golden checks: runs the runtime's golden computations
+// (tests/golden/golden_runtime.h, the very code the host and qemu-user test
+// suites run) and compares them with the committed hashes. Exit status 0 if
+// every check matches, 1 otherwise.
+//
+// Memory: everything is static (the checks' workspace in .bss), there is no
+// heap. A model-prediction check adds its model file and frames as const
+// arrays (.rodata, in flash) and its arena as one more static buffer, and
+// appends its Check to the list below.
+#include <cstdint>
+
+#include "app/text_format.h"
+#include "board/board.h"
+#include "golden/golden_runtime.h"
+
+#ifndef RBD_FIRMWARE_TARGET
+#error "RBD_FIRMWARE_TARGET (the CPU's name, for the report) must be defined by the build"
+#endif
+
+namespace {
+
+// The checks' memory, static: 28 KB of rollout states.
+rbd_golden::Workspace g_workspace;
+rbd_golden::Check g_checks[rbd_golden::kRuntimeCheckCount];
+
+void write_line(const char* a, const char* b = "", const char* c = "", const char* d = "") noexcept {
+  rbd_board::console_write(a);
+  rbd_board::console_write(b);
+  rbd_board::console_write(c);
+  rbd_board::console_write(d);
+  rbd_board::console_write("\n");
+}
+
+void report(const rbd_golden::Check& check) noexcept {
+  char got[19];
+  char expected[19];
+  rbd_firmware::format_hex64(check.got.hash, got);
+  rbd_firmware::format_hex64(check.expected, expected);
+  rbd_board::console_write("  ");
+  rbd_board::console_write(check.name);
+  rbd_board::console_write(" hash ");
+  rbd_board::console_write(got);
+  rbd_board::console_write(" expected ");
+  rbd_board::console_write(expected);
+  if (check.got.status != rbd::Status::kOk) {
+    rbd_board::console_write(" status ");
+    rbd_board::console_write(rbd::status_name(check.got.status));
+  }
+  write_line(check.passed() ? "  ok" : "  MISMATCH");
+}
+
+}  // namespace
+
+int rbd_firmware_main() noexcept {
+  write_line("rbd golden checks on ", RBD_FIRMWARE_TARGET);
+  static_cast<void>(rbd_golden::run_runtime_checks(g_workspace, g_checks));
+#ifdef RBD_FIRMWARE_EXPECT_MISMATCH
+  // The image that proves a mismatch fails the run (CTest expects it to).
+  g_checks[0].expected ^= 1u;
+#endif
+  int failed = 0;
+  for (const rbd_golden::Check& check : g_checks) {
+    report(check);
+    failed += check.passed() ? 0 : 1;
+  }
+  char used[11];
+  char total[11];
+  rbd_firmware::format_u32(rbd_board::stack_bytes_used(), used);
+  rbd_firmware::format_u32(rbd_board::stack_bytes_total(), total);
+  write_line("  stack used ", used, " of ", total);
+  write_line(failed == 0 ? "rbd golden: all checks match" : "rbd golden: FAILED");
+  return failed == 0 ? 0 : 1;
+}

@@ -1,0 +1,60 @@
+# cmake -DSIZE=<size> -DNM=<nm> -DELF=<image> -DLIB=<runtime archive> -DTARGET=<cpu> -P footprint.cmake
+# Prints the memory footprint of the firmware image and of the runtime:
+#   image           text/data/bss of the linked image (arm-none-eabi-size)
+#   runtime archive text/data/bss summed over librbd_runtime.a (every function,
+#                   used or not)
+#   runtime linked  text of the runtime's functions and constants that the
+#                   image keeps after --gc-sections (sum of nm symbol sizes)
+foreach(v SIZE NM ELF LIB TARGET)
+  if(NOT DEFINED ${v})
+    message(FATAL_ERROR "footprint.cmake: ${v} is not set")
+  endif()
+endforeach()
+
+function(berkeley_totals file out_text out_data out_bss)
+  execute_process(COMMAND ${SIZE} -t ${file} OUTPUT_VARIABLE listing RESULT_VARIABLE rc)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "${SIZE} failed on ${file}")
+  endif()
+  # The last line is the total (-t), or the only line for an image.
+  string(STRIP "${listing}" listing)
+  string(REPLACE "\n" ";" lines "${listing}")
+  list(GET lines -1 last)
+  string(REGEX MATCH "^ *([0-9]+)[ \t]+([0-9]+)[ \t]+([0-9]+)" _ "${last}")
+  set(${out_text} ${CMAKE_MATCH_1} PARENT_SCOPE)
+  set(${out_data} ${CMAKE_MATCH_2} PARENT_SCOPE)
+  set(${out_bss} ${CMAKE_MATCH_3} PARENT_SCOPE)
+endfunction()
+
+berkeley_totals(${ELF} image_text image_data image_bss)
+berkeley_totals(${LIB} lib_text lib_data lib_bss)
+
+execute_process(COMMAND ${NM} -S ${ELF} OUTPUT_VARIABLE listing)
+string(REPLACE "\n" ";" lines "${listing}")
+set(linked_text 0)
+foreach(line IN LISTS lines)
+  if(line MATCHES "^[0-9a-f]+ ([0-9a-f]+) [TtWwRr] _ZN?K?3rbd")
+    math(EXPR linked_text "${linked_text} + 0x${CMAKE_MATCH_1}")
+  endif()
+endforeach()
+
+function(row label text data bss)
+  string(LENGTH "${label}" n)
+  math(EXPR pad "44 - ${n}")
+  string(REPEAT " " ${pad} spaces)
+  foreach(v text data bss)
+    string(LENGTH "${${v}}" len)
+    math(EXPR p "8 - ${len}")
+    string(REPEAT " " ${p} s_${v})
+  endforeach()
+  message("${label}${spaces}${s_text}${text}${s_data}${data}${s_bss}${bss}")
+endfunction()
+
+get_filename_component(elf_name ${ELF} NAME)
+message("Footprint on ${TARGET}, bytes (arm-none-eabi-size, Berkeley format)")
+row("" "text" "data" "bss")
+row("image ${elf_name}" ${image_text} ${image_data} ${image_bss})
+row("runtime archive librbd_runtime.a (all code)" ${lib_text} ${lib_data} ${lib_bss})
+row("runtime code linked into the image" ${linked_text} "-" "-")
+message("The image's bss holds the golden checks' workspace (28,000 bytes of rollout states)"
+        " and the 16 KB static stack; the runtime itself has no data and no bss.")
