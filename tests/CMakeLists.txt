@@ -1,5 +1,44 @@
-find_package(GTest REQUIRED)
-find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+# The flight library must reference no heap, exception or libm transcendental
+# symbol, on every target. The check runs on the real archive (with the
+# target's nm), and on a deliberately bad archive that it must reject (so a
+# broken check cannot pass silently).
+add_test(NAME runtime_symbols_no_heap_no_exceptions_no_libm
+  COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:rbd_runtime>
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
+add_library(rbd_symbol_check_bad STATIC EXCLUDE_FROM_ALL symbol_check/bad_symbols.cpp)
+add_test(NAME runtime_symbols_check_rejects_bad_library_build
+  COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target rbd_symbol_check_bad)
+set_tests_properties(runtime_symbols_check_rejects_bad_library_build PROPERTIES FIXTURES_SETUP bad_symbol_lib)
+add_test(NAME runtime_symbols_check_rejects_bad_library
+  COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:rbd_symbol_check_bad>
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
+set_tests_properties(runtime_symbols_check_rejects_bad_library PROPERTIES
+  WILL_FAIL TRUE FIXTURES_REQUIRED bad_symbol_lib)
+# The image mode (allow-list, used on firmware images) must reject it too.
+add_test(NAME runtime_symbols_image_check_rejects_bad_objects
+  COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DELF=$<TARGET_FILE:rbd_symbol_check_bad>
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
+set_tests_properties(runtime_symbols_image_check_rejects_bad_objects PROPERTIES
+  WILL_FAIL TRUE FIXTURES_REQUIRED bad_symbol_lib)
+set_tests_properties(runtime_symbols_no_heap_no_exceptions_no_libm
+  runtime_symbols_check_rejects_bad_library_build runtime_symbols_check_rejects_bad_library
+  runtime_symbols_image_check_rejects_bad_objects
+  PROPERTIES LABELS unit)
+
+# Bare metal has no GoogleTest: there the firmware image runs the golden
+# checks (firmware_examples/cortex_m_qemu).
+if(CMAKE_SYSTEM_NAME STREQUAL "Generic")
+  return()
+endif()
+
+if(CMAKE_CROSSCOMPILING)
+  include(RbdCrossTestDeps)
+  # Proves that the cross build sees none of the host's system headers.
+  add_library(rbd_cross_header_check OBJECT cross/host_headers_hidden.cpp)
+else()
+  find_package(GTest REQUIRED)
+  find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+endif()
 include(GoogleTest)
 
 # Unit tests of the flight runtime against an independent double-precision
@@ -11,6 +50,7 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
 function(rbd_unit_test name)
   add_executable(${name} unit/${name}.cpp ${ARGN})
   target_link_libraries(${name} PRIVATE rbd::runtime GTest::gtest_main Eigen3::Eigen)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_options(${name} PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra)
   gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 endfunction()
@@ -65,25 +105,6 @@ if(RBD_WITH_TORCH)
   rbd_trainer_test(export_test)
   target_link_libraries(export_test PRIVATE rbd::exporter_torch rbd::datagen)
 endif()
-
-# The flight library must reference no heap, exception or libm transcendental
-# symbol. The check runs on the real archive, and on a deliberately bad
-# archive that it must reject (so a broken check cannot pass silently).
-add_test(NAME runtime_symbols_no_heap_no_exceptions_no_libm
-  COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:rbd_runtime>
-          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
-add_library(rbd_symbol_check_bad STATIC EXCLUDE_FROM_ALL symbol_check/bad_symbols.cpp)
-add_test(NAME runtime_symbols_check_rejects_bad_library_build
-  COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target rbd_symbol_check_bad)
-set_tests_properties(runtime_symbols_check_rejects_bad_library_build PROPERTIES FIXTURES_SETUP bad_symbol_lib)
-add_test(NAME runtime_symbols_check_rejects_bad_library
-  COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:rbd_symbol_check_bad>
-          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
-set_tests_properties(runtime_symbols_check_rejects_bad_library PROPERTIES
-  WILL_FAIL TRUE FIXTURES_REQUIRED bad_symbol_lib)
-set_tests_properties(runtime_symbols_no_heap_no_exceptions_no_libm
-  runtime_symbols_check_rejects_bad_library_build runtime_symbols_check_rejects_bad_library
-  PROPERTIES LABELS unit)
 
 # The documented runtime example compiles with the flight flags and runs.
 if(RBD_BUILD_HOST_TOOLS)
