@@ -31,6 +31,26 @@ if(CMAKE_SYSTEM_NAME STREQUAL "Generic")
   return()
 endif()
 
+# Golden vectors of the committed test models (tests/golden): every build of
+# the matrix and every Linux cross target reproduces the committed dumps of
+# `rbd-predict --dump` bit for bit (under the cross emulator when there is one).
+add_executable(golden_predict golden/golden_predict.cpp)
+target_include_directories(golden_predict PRIVATE ${CMAKE_SOURCE_DIR}/tools)
+target_link_libraries(golden_predict PRIVATE rbd::runtime)
+set_target_properties(golden_predict PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+string(JOIN " " rbd_emulator ${CMAKE_CROSSCOMPILING_EMULATOR})
+foreach(kind f32 int8)
+  add_test(NAME golden_model_${kind}_prediction
+    COMMAND ${CMAKE_COMMAND} "-DEMULATOR=${rbd_emulator}" -DPROGRAM=$<TARGET_FILE:golden_predict>
+            -DMODEL=${CMAKE_CURRENT_SOURCE_DIR}/golden/models/test.${kind}.rbdm
+            -DFRAME0=${CMAKE_CURRENT_SOURCE_DIR}/golden/frames/frame0.rgb
+            -DFRAME1=${CMAKE_CURRENT_SOURCE_DIR}/golden/frames/frame1.rgb -DSTATES=100
+            -DEXPECTED=${CMAKE_CURRENT_SOURCE_DIR}/golden/expected/test.${kind}.dump
+            -DOUT=${CMAKE_CURRENT_BINARY_DIR}/golden_${kind}.dump
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/golden/compare_dump.cmake)
+  set_tests_properties(golden_model_${kind}_prediction PROPERTIES LABELS unit)
+endforeach()
+
 if(CMAKE_CROSSCOMPILING)
   include(RbdCrossTestDeps)
   # Proves that the cross build sees none of the host's system headers.

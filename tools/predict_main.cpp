@@ -12,6 +12,7 @@
 #include "atomic_output.h"
 #include "model_file.h"
 #include "npy.h"
+#include "prediction_dump.h"
 #include "rbd/predictor.h"
 #include "rbd/so3.h"
 
@@ -19,30 +20,18 @@ namespace {
 
 using Image = std::vector<std::uint8_t>;
 
-std::string hex_floats(const float* v, std::size_t n) {
-  std::string s;
-  char buf[12];
-  for (std::size_t i = 0; i < n; ++i) {
-    std::uint32_t bits = 0;
-    std::memcpy(&bits, &v[i], 4);
-    std::snprintf(buf, sizeof buf, "%s%08x", i ? " " : "", bits);
-    s += buf;
-  }
-  return s;
-}
-
-std::string hex_bytes(const Image& img) {
-  static const char* digits = "0123456789abcdef";
-  std::string s;
-  s.reserve(img.size() * 2);
-  for (std::uint8_t b : img) {
-    s.push_back(digits[b >> 4]);
-    s.push_back(digits[b & 15]);
-  }
-  return s;
-}
-
 Image read_png(const std::string& path, const rbd::Model& m) {
+  const std::size_t bytes = static_cast<std::size_t>(m.image_height) * m.image_width * m.image_channels;
+  if (path.size() > 4 && path.substr(path.size() - 4) == ".rgb") {
+    // Raw H x W x C bytes, row-major RGB (the golden vectors' inputs).
+    std::ifstream in(path, std::ios::binary);
+    Image raw((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (!in.eof() && !in) throw std::runtime_error(path + ": cannot read");
+    if (raw.size() != bytes) {
+      throw std::runtime_error(path + ": " + std::to_string(raw.size()) + " bytes, the model takes " + std::to_string(bytes));
+    }
+    return raw;
+  }
   const cv::Mat bgr = cv::imread(path, cv::IMREAD_COLOR);
   if (bgr.empty()) {
     throw std::runtime_error(path + ": cannot read the image");
@@ -106,7 +95,8 @@ int main(int argc, char** argv) {
   app.add_option("--model", model_path, "model file (.rbdm)")->required();
   auto* ds = app.add_option("--dataset", dataset, "dataset directory (images.npy)");
   app.add_option("--traj", traj, "trajectory index in the dataset")->capture_default_str();
-  auto* fr = app.add_option("--frames", frames, "two PNG frames, t and t+1")->expected(2);
+  auto* fr = app.add_option("--frames", frames, "two frames t and t+1: PNG, or raw H x W x 3 RGB bytes named *.rgb")
+                  ->expected(2);
   ds->excludes(fr);
   app.add_option("--steps", steps, "frames to predict after the two given ones")
       ->check(CLI::Range(1u, 100000u))
@@ -180,19 +170,15 @@ int main(int argc, char** argv) {
       }
     }
     if (dump) {
-      std::printf("latent0 %s\nlatent1 %s\n", hex_floats(latent0, 6).c_str(), hex_floats(latent1, 6).c_str());
-      std::printf("R0 %s\n", hex_floats(&s.inertial_R_body.m[0][0], 9).c_str());
-      const float q[4] = {s.inertial_q_body.w, s.inertial_q_body.x, s.inertial_q_body.y, s.inertial_q_body.z};
-      const float w[3] = {s.omega_body.x, s.omega_body.y, s.omega_body.z};
-      const float pi[3] = {s.pi_body.x, s.pi_body.y, s.pi_body.z};
-      std::printf("q0 %s\nomega0 %s\npi0 %s\n", hex_floats(q, 4).c_str(), hex_floats(w, 3).c_str(), hex_floats(pi, 3).c_str());
-      for (std::size_t k = 0; k < future.size(); ++k) {
-        const rbd::Quat& fq = future[k].inertial_q_body;
-        const float v[7] = {fq.w, fq.x, fq.y, fq.z, future[k].pi_body.x, future[k].pi_body.y, future[k].pi_body.z};
-        std::printf("state %zu %s\n", k + 1, hex_floats(v, 7).c_str());
-      }
-      for (std::size_t k = 0; k < predicted.size(); ++k) {
-        std::printf("image %zu %s\n", k + 1, hex_bytes(predicted[k]).c_str());
+      // The same writer as the golden vectors (tests/golden), from a fresh predictor state.
+      std::vector<rbd::RigidBodyState> states(steps + 1);
+      Image scratch(image_bytes);
+      auto to_stdout = [](const char* text, std::size_t n) { std::fwrite(text, 1, n, stdout); };
+      st = rbd::tools::predict_and_dump(predictor, m, frame0.data(), frame1.data(), image_bytes, steps + 1,
+                                        states.data(), scratch.data(), to_stdout);
+      if (!rbd::ok(st)) {
+        std::fprintf(stderr, "rbd-predict: the runtime returned %s\n", rbd::status_name(st));
+        return 1;
       }
     }
     nlohmann::json summary;

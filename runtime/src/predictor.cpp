@@ -71,7 +71,7 @@ Status Predictor::encode(const std::uint8_t* image, std::size_t image_bytes, Mat
   const schema::Model* root = static_cast<const schema::Model*>(model_->root);
   // HWC bytes -> CHW network input.
   if (model_->number_type == NumberType::kFloat32) {
-    float* x = reinterpret_cast<float*>(arena_);
+    float* x = static_cast<float*>(static_cast<void*>(arena_));  // 4-byte aligned (init)
     const float scale = root->image()->pixel_scale();
     const float offset = root->image()->pixel_offset();
     for (std::uint32_t c = 0; c < C; ++c) {
@@ -175,7 +175,7 @@ Status Predictor::decode(const Mat3& inertial_R_body, std::uint8_t* image, std::
                       inertial_R_body.m[0][1], inertial_R_body.m[1][1], inertial_R_body.m[2][1]};
   const schema::Model* root = static_cast<const schema::Model*>(model_->root);
   if (model_->number_type == NumberType::kFloat32) {
-    float* x = reinterpret_cast<float*>(arena_);
+    float* x = static_cast<float*>(static_cast<void*>(arena_));  // 4-byte aligned (init)
     for (int i = 0; i < 6; ++i) {
       x[i] = z[i];
     }

@@ -1,6 +1,6 @@
 // Writes the synthetic test models (paper-size architecture, pseudo-random
 // weights) and two synthetic frames for the tool tests:
-//   make_test_models DIR  ->  DIR/test.f32.rbdm, DIR/test.int8.rbdm, DIR/frame0.png, DIR/frame1.png
+//   make_test_models DIR  ->  DIR/test.f32.rbdm, DIR/test.int8.rbdm, DIR/frame{0,1}.png and .rgb (raw)
 #include <cstdio>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -27,7 +27,9 @@ int main(int argc, char** argv) {
     cv::Mat rgb(28, 28, CV_8UC3, img.data()), bgr;
     cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
     cv::imwrite(dir + "/frame" + std::to_string(k) + ".png", bgr);
+    std::ofstream(dir + "/frame" + std::to_string(k) + ".rgb", std::ios::binary)
+        .write(reinterpret_cast<const char*>(img.data()), static_cast<std::streamsize>(img.size()));
   }
-  std::printf("wrote %s/test.{f32,int8}.rbdm (%zu, %zu bytes) and frame{0,1}.png\n", dir.c_str(), f32.size(), i8.size());
+  std::printf("wrote %s/test.{f32,int8}.rbdm (%zu, %zu bytes) and frame{0,1}.{png,rgb}\n", dir.c_str(), f32.size(), i8.size());
   return 0;
 }

@@ -1,0 +1,61 @@
+// golden_predict MODEL FRAME0.rgb FRAME1.rgb STATES
+// Prints the exact-hex prediction dump (tools/prediction_dump.h, the format
+// of `rbd-predict --dump`) using only the flight runtime, so that every
+// build of the bit-exactness matrix and every cross target can compare it
+// with the committed golden files in tests/golden/expected/.
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "prediction_dump.h"
+#include "rbd/model.h"
+#include "rbd/predictor.h"
+
+namespace {
+
+bool read_file(const char* path, std::vector<std::uint8_t>* out) {
+  std::FILE* f = std::fopen(path, "rb");
+  if (f == nullptr) return false;
+  std::uint8_t buf[65536];
+  std::size_t n = 0;
+  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) out->insert(out->end(), buf, buf + n);
+  std::fclose(f);
+  return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 5) {
+    std::fprintf(stderr, "usage: golden_predict MODEL FRAME0.rgb FRAME1.rgb STATES\n");
+    return 2;
+  }
+  std::vector<std::uint8_t> file, frame0, frame1;
+  if (!read_file(argv[1], &file) || !read_file(argv[2], &frame0) || !read_file(argv[3], &frame1)) {
+    std::fprintf(stderr, "golden_predict: cannot read the inputs\n");
+    return 2;
+  }
+  std::vector<std::uint32_t> words((file.size() + 3) / 4);
+  std::copy(file.begin(), file.end(), reinterpret_cast<std::uint8_t*>(words.data()));
+  rbd::Model model{};
+  rbd::ModelCheck why{};
+  if (rbd::load_model(reinterpret_cast<const std::uint8_t*>(words.data()), file.size(), &model, &why) != rbd::Status::kOk) {
+    std::fprintf(stderr, "golden_predict: %s: %s\n", argv[1], why.reason);
+    return 1;
+  }
+  std::vector<std::uint32_t> arena(rbd::required_arena_bytes(model) / 4 + 1);
+  rbd::Predictor predictor;
+  if (predictor.init(model, arena.data(), arena.size() * 4) != rbd::Status::kOk) return 1;
+  const auto states = static_cast<std::uint32_t>(std::strtoul(argv[4], nullptr, 10));
+  std::vector<rbd::RigidBodyState> future(states);
+  std::vector<std::uint8_t> image(frame0.size());
+  auto to_stdout = [](const char* text, std::size_t n) { std::fwrite(text, 1, n, stdout); };
+  const rbd::Status st = rbd::tools::predict_and_dump(predictor, model, frame0.data(), frame1.data(), frame0.size(),
+                                                      states, future.data(), image.data(), to_stdout);
+  if (st != rbd::Status::kOk) {
+    std::fprintf(stderr, "golden_predict: %s\n", rbd::status_name(st));
+    return 1;
+  }
+  return 0;
+}
