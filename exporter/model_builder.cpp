@@ -161,8 +161,11 @@ QuantLinear quantize_linear(const FloatLayer& l, std::uint32_t out, QuantParams 
   return q;
 }
 
+// float_output_last: the last layer (a dense layer) outputs float32 from its
+// int32 accumulators instead of int8 (the encoder's latent 6-vector).
 fb::Offset<schema::Network> build_int8_network(fb::FlatBufferBuilder& b, const FloatNetwork& net,
-                                               const std::vector<Range>& ranges, QuantParams input_quant) {
+                                               const std::vector<Range>& ranges, QuantParams input_quant,
+                                               bool float_output_last) {
   const std::vector<TensorShape> shapes = infer_shapes(net);
   if (ranges.size() != net.layers.size() + 1) {
     fail("calibration does not match the network (" + std::to_string(ranges.size()) + " ranges for " +
@@ -191,6 +194,19 @@ fb::Offset<schema::Network> build_int8_network(fb::FlatBufferBuilder& b, const F
         out = choose_quant(ranges[i + 1]);
         const QuantLinear q = quantize_linear(l, l.out_features, current, out, label);
         type = schema::LayerParams::Dense;
+        if (float_output_last && i + 1 == net.layers.size()) {
+          std::vector<float> dequant;
+          for (float s_w : q.weight_scale) {
+            dequant.push_back(static_cast<float>(static_cast<double>(current.scale) * static_cast<double>(s_w)));
+          }
+          params = schema::CreateDense(b, l.in_features, l.out_features, 0, 0, b.CreateVector(q.weights),
+                                       b.CreateVector(q.bias), b.CreateVector(q.weight_scale), 0, 0,
+                                       b.CreateVector(dequant))
+                       .Union();
+          const schema::Shape shape = to_schema(shapes[i]);
+          layers.push_back(schema::CreateLayer(b, b.CreateString(l.name), type, params, &shape, nullptr));
+          continue;
+        }
         params = schema::CreateDense(b, l.in_features, l.out_features, 0, 0, b.CreateVector(q.weights),
                                      b.CreateVector(q.bias), b.CreateVector(q.weight_scale),
                                      b.CreateVector(q.multiplier), b.CreateVector(q.shift))
@@ -431,10 +447,10 @@ std::string build_f32_model(const ModelSpec& spec) {
 std::string build_int8_model(const ModelSpec& spec, const Calibration& cal) {
   fb::FlatBufferBuilder b(1 << 16);
   const Common c = build_common(b, spec, "int8");
-  const auto enc = build_int8_network(b, spec.encoder, cal.encoder, {1.0f / 255.0f, -128});
+  const auto enc = build_int8_network(b, spec.encoder, cal.encoder, {1.0f / 255.0f, -128}, spec.float_latent);
   fb::Offset<schema::Network> dec;
   if (spec.decoder) {
-    dec = build_int8_network(b, *spec.decoder, cal.decoder, choose_quant(cal.decoder.at(0)));
+    dec = build_int8_network(b, *spec.decoder, cal.decoder, choose_quant(cal.decoder.at(0)), false);
   }
   return finish(b, schema::NumberType::Int8, c, enc, dec);
 }

@@ -75,6 +75,10 @@ struct ModelSpec {
   double dt = 1e-3;
   std::uint32_t substeps = 1;
   std::uint32_t image_height = 28, image_width = 28, image_channels = 3;
+  // Int8 models: the encoder's last (dense) layer outputs float32 from its
+  // int32 accumulators, so the latent 6-vector is not rounded to 256 levels
+  // (the two-frame angular velocity divides latent differences by dt).
+  bool float_latent = true;
   // Provenance.
   std::string body, dataset, dataset_hash, run, checkpoint, notes;
 };

@@ -507,7 +507,8 @@ struct Dense FLATBUFFERS_FINAL_CLASS : private flatbuffers::Table {
     VT_BIAS_I32 = 14,
     VT_WEIGHT_SCALE = 16,
     VT_MULTIPLIER = 18,
-    VT_SHIFT = 20
+    VT_SHIFT = 20,
+    VT_DEQUANTIZE_SCALE = 22
   };
   uint32_t in_features() const {
     return GetField<uint32_t>(VT_IN_FEATURES, 0);
@@ -563,6 +564,12 @@ struct Dense FLATBUFFERS_FINAL_CLASS : private flatbuffers::Table {
   flatbuffers::Vector<uint8_t> *mutable_shift() {
     return GetPointer<flatbuffers::Vector<uint8_t> *>(VT_SHIFT);
   }
+  const flatbuffers::Vector<float> *dequantize_scale() const {
+    return GetPointer<const flatbuffers::Vector<float> *>(VT_DEQUANTIZE_SCALE);
+  }
+  flatbuffers::Vector<float> *mutable_dequantize_scale() {
+    return GetPointer<flatbuffers::Vector<float> *>(VT_DEQUANTIZE_SCALE);
+  }
   bool Verify(flatbuffers::Verifier &verifier) const {
     return VerifyTableStart(verifier) &&
            VerifyField<uint32_t>(verifier, VT_IN_FEATURES, 4) &&
@@ -581,6 +588,8 @@ struct Dense FLATBUFFERS_FINAL_CLASS : private flatbuffers::Table {
            verifier.VerifyVector(multiplier()) &&
            VerifyOffset(verifier, VT_SHIFT) &&
            verifier.VerifyVector(shift()) &&
+           VerifyOffset(verifier, VT_DEQUANTIZE_SCALE) &&
+           verifier.VerifyVector(dequantize_scale()) &&
            verifier.EndTable();
   }
 };
@@ -616,6 +625,9 @@ struct DenseBuilder {
   void add_shift(flatbuffers::Offset<flatbuffers::Vector<uint8_t>> shift) {
     fbb_.AddOffset(Dense::VT_SHIFT, shift);
   }
+  void add_dequantize_scale(flatbuffers::Offset<flatbuffers::Vector<float>> dequantize_scale) {
+    fbb_.AddOffset(Dense::VT_DEQUANTIZE_SCALE, dequantize_scale);
+  }
   explicit DenseBuilder(flatbuffers::FlatBufferBuilder &_fbb)
         : fbb_(_fbb) {
     start_ = fbb_.StartTable();
@@ -637,8 +649,10 @@ inline flatbuffers::Offset<Dense> CreateDense(
     flatbuffers::Offset<flatbuffers::Vector<int32_t>> bias_i32 = 0,
     flatbuffers::Offset<flatbuffers::Vector<float>> weight_scale = 0,
     flatbuffers::Offset<flatbuffers::Vector<int32_t>> multiplier = 0,
-    flatbuffers::Offset<flatbuffers::Vector<uint8_t>> shift = 0) {
+    flatbuffers::Offset<flatbuffers::Vector<uint8_t>> shift = 0,
+    flatbuffers::Offset<flatbuffers::Vector<float>> dequantize_scale = 0) {
   DenseBuilder builder_(_fbb);
+  builder_.add_dequantize_scale(dequantize_scale);
   builder_.add_shift(shift);
   builder_.add_multiplier(multiplier);
   builder_.add_weight_scale(weight_scale);
@@ -661,7 +675,8 @@ inline flatbuffers::Offset<Dense> CreateDenseDirect(
     const std::vector<int32_t> *bias_i32 = nullptr,
     const std::vector<float> *weight_scale = nullptr,
     const std::vector<int32_t> *multiplier = nullptr,
-    const std::vector<uint8_t> *shift = nullptr) {
+    const std::vector<uint8_t> *shift = nullptr,
+    const std::vector<float> *dequantize_scale = nullptr) {
   auto weights_f32__ = weights_f32 ? _fbb.CreateVector<float>(*weights_f32) : 0;
   auto bias_f32__ = bias_f32 ? _fbb.CreateVector<float>(*bias_f32) : 0;
   auto weights_i8__ = weights_i8 ? _fbb.CreateVector<int8_t>(*weights_i8) : 0;
@@ -669,6 +684,7 @@ inline flatbuffers::Offset<Dense> CreateDenseDirect(
   auto weight_scale__ = weight_scale ? _fbb.CreateVector<float>(*weight_scale) : 0;
   auto multiplier__ = multiplier ? _fbb.CreateVector<int32_t>(*multiplier) : 0;
   auto shift__ = shift ? _fbb.CreateVector<uint8_t>(*shift) : 0;
+  auto dequantize_scale__ = dequantize_scale ? _fbb.CreateVector<float>(*dequantize_scale) : 0;
   return rbd::schema::CreateDense(
       _fbb,
       in_features,
@@ -679,7 +695,8 @@ inline flatbuffers::Offset<Dense> CreateDenseDirect(
       bias_i32__,
       weight_scale__,
       multiplier__,
-      shift__);
+      shift__,
+      dequantize_scale__);
 }
 
 struct MaxPool2d FLATBUFFERS_FINAL_CLASS : private flatbuffers::Table {

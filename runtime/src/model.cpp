@@ -130,7 +130,17 @@ Status check_network(const schema::Network* net, NumberType type, std::int32_t i
       return c.fail(Status::kModelLimits, "layer output shape empty or above the limits");
     }
     const schema::Quant* out_quant = layer->output_quant();
-    if (int8 && !valid_quant(out_quant)) {
+    const schema::Dense* float_out = layer->params_as_Dense();
+    const bool float_output = int8 && float_out != nullptr && float_out->dequantize_scale() != nullptr;
+    if (float_output) {
+      if (index != 0 || i + 1u != layers->size()) {
+        return c.fail(Status::kModelQuantisation, "a float-output dense layer is allowed only as the encoder's last layer");
+      }
+      if (!has_length(float_out->dequantize_scale(), float_out->out_features()) ||
+          !all_finite(float_out->dequantize_scale())) {
+        return c.fail(Status::kModelParameters, "dequantize_scale missing, wrongly sized or not finite");
+      }
+    } else if (int8 && !valid_quant(out_quant)) {
       return c.fail(Status::kModelQuantisation, "int8 layer without a valid output quantisation");
     }
     bool in_place = false;
@@ -168,9 +178,20 @@ Status check_network(const schema::Network* net, NumberType type, std::int32_t i
           return c.fail(Status::kModelShapes, "dense feature counts do not match the tensors");
         }
         const std::uint64_t weights = static_cast<std::uint64_t>(p->in_features()) * p->out_features();
-        const Status st = int8 ? check_int8_linear(c, p->out_features(), p->in_features(), weights, p->weights_i8(),
-                                                   p->bias_i32(), p->multiplier(), p->shift())
-                               : check_float_linear(c, p->out_features(), weights, p);
+        Status st = Status::kOk;
+        if (float_output) {
+          // Multiplier and shift are unused; weights, bias and the accumulator bound still apply.
+          if (!has_length(p->weights_i8(), weights) || !has_length(p->bias_i32(), p->out_features())) {
+            return c.fail(Status::kModelParameters, "int8 weights or bias missing or of the wrong length");
+          }
+          if (p->in_features() > kMaxFanIn) {
+            return c.fail(Status::kModelLimits, "fan-in above kMaxFanIn (int32 accumulator bound)");
+          }
+        } else {
+          st = int8 ? check_int8_linear(c, p->out_features(), p->in_features(), weights, p->weights_i8(),
+                                        p->bias_i32(), p->multiplier(), p->shift())
+                    : check_float_linear(c, p->out_features(), weights, p);
+        }
         if (!ok(st)) {
           return st;
         }
@@ -248,12 +269,15 @@ Status check_network(const schema::Network* net, NumberType type, std::int32_t i
     if (!in_place) {
       current ^= 1u;
     }
-    const std::uint32_t n = static_cast<std::uint32_t>(elements(out));
+    // A float output takes 4 bytes per element in an int8 buffer.
+    const std::uint32_t n = static_cast<std::uint32_t>(elements(out)) * (float_output ? 4u : 1u);
     buffer_elements[current] = n > buffer_elements[current] ? n : buffer_elements[current];
     shape = out;
     quant = out_quant;
   }
   plan->output_elements = static_cast<std::uint32_t>(elements(shape));
+  const schema::Dense* last = layers->Get(layers->size() - 1u)->params_as_Dense();
+  plan->float_output = int8 && last != nullptr && last->dequantize_scale() != nullptr;
   plan->buffer_elements[0] = buffer_elements[0];
   plan->buffer_elements[1] = buffer_elements[1];
   plan->output_buffer = current;

@@ -54,6 +54,13 @@ bool layer_f32(const schema::Layer* layer, const schema::Shape& in, const float*
 bool layer_i8(const schema::Layer* layer, const schema::Shape& in, std::int32_t zp_in, const std::int8_t* src,
               std::int8_t* dst, std::int8_t* self) noexcept {
   const schema::Shape& out = *layer->output_shape();
+  if (const schema::Dense* d = layer->params_as_Dense(); d != nullptr && d->dequantize_scale() != nullptr) {
+    // Float output (the verifier allows it on the encoder's last layer only; dst is 4-byte aligned).
+    kernels::dense_i8_to_f32(d->in_features(), d->out_features(), src, zp_in, d->weights_i8()->data(),
+                             d->bias_i32()->data(), d->dequantize_scale()->data(),
+                             static_cast<float*>(static_cast<void*>(dst)));
+    return true;
+  }
   const std::int32_t zp_out = layer->output_quant()->zero_point();
   switch (layer->params_type()) {
     case schema::LayerParams::Conv2d: {
@@ -132,7 +139,7 @@ Status run_network(const Model& model, NetworkId network, void* const buffers[2]
         current ^= 1u;
       }
       shape = *layer->output_shape();
-      zp = layer->output_quant()->zero_point();
+      zp = layer->output_quant() != nullptr ? layer->output_quant()->zero_point() : 0;
       if (observer != nullptr) {
         observer(context, i, buf[current], shape.channels() * shape.height() * shape.width());
       }

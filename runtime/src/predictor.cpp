@@ -98,6 +98,11 @@ Status Predictor::encode(const std::uint8_t* image, std::size_t image_bytes, Mat
     for (int i = 0; i < 6; ++i) {
       z[i] = y[i];
     }
+  } else if (model_->encoder.float_output) {
+    const float* y = static_cast<const float*>(out);
+    for (int i = 0; i < 6; ++i) {
+      z[i] = y[i];
+    }
   } else {
     const auto* layers = root->encoder()->layers();
     const schema::Quant* q = layers->Get(layers->size() - 1u)->output_quant();

@@ -162,7 +162,7 @@ std::vector<std::int32_t> reference_int8(const rbd::schema::Network* net, std::v
   for (const rbd::schema::Layer* l : *net->layers()) {
     const rbd::schema::Shape& o = *l->output_shape();
     std::vector<std::int32_t> y(o.channels() * o.height() * o.width());
-    const std::int32_t zo = l->output_quant()->zero_point();
+    const std::int32_t zo = l->output_quant() ? l->output_quant()->zero_point() : 0;
     if (const auto* c = l->params_as_Conv2d()) {
       const int k = static_cast<int>(c->kernel()), pad = static_cast<int>(c->padding());
       for (std::uint32_t oc = 0; oc < o.channels(); ++oc)
@@ -184,7 +184,8 @@ std::vector<std::int32_t> reference_int8(const rbd::schema::Network* net, std::v
         std::int64_t acc = d->bias_i32()->Get(k);
         for (std::uint32_t i = 0; i < d->in_features(); ++i)
           acc += static_cast<std::int64_t>(d->weights_i8()->Get(k * d->in_features() + i)) * (x[i] - zp);
-        y[k] = requant(acc, d->multiplier()->Get(k), d->shift()->Get(k), zo);
+        // A float-output layer (the encoder's last) returns the accumulator itself.
+        y[k] = d->dequantize_scale() ? static_cast<std::int32_t>(acc) : requant(acc, d->multiplier()->Get(k), d->shift()->Get(k), zo);
       }
     } else if (const auto* p = l->params_as_MaxPool2d()) {
       for (std::uint32_t c = 0; c < o.channels(); ++c)
@@ -235,8 +236,10 @@ TEST(Model, Int8KernelsMatchAnIndependentIntegerReference) {
     rbd::Mat3 R{};
     const rbd::Status st = m.predictor.encode(img.data(), img.size(), &R, z);
     ASSERT_TRUE(st == rbd::Status::kOk || st == rbd::Status::kParallelVectors) << rbd::status_name(st);
+    const auto* scale = last->params_as_Dense()->dequantize_scale();
+    ASSERT_NE(scale, nullptr) << "the exporter writes a float latent by default";
     for (int i = 0; i < 6; ++i) {
-      const float expected = last->output_quant()->scale() * static_cast<float>(ref[static_cast<std::size_t>(i)] - last->output_quant()->zero_point());
+      const float expected = static_cast<float>(ref[static_cast<std::size_t>(i)]) * scale->Get(static_cast<flatbuffers::uoffset_t>(i));
       EXPECT_EQ(z[i], expected) << "latent " << i;
     }
   }

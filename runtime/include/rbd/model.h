@@ -36,6 +36,7 @@ struct NetworkPlan {
   std::uint32_t output_elements;
   std::uint32_t buffer_elements[2];
   std::uint32_t output_buffer;  // which buffer holds the output
+  bool float_output;            // int8 network whose last layer outputs float32
   std::uint64_t macs;           // multiply-accumulates of one run
   std::uint32_t parameters;     // weights + biases
 };

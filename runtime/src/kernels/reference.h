@@ -39,6 +39,9 @@ void conv2d_i8(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_i
 void dense_i8(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
               const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift, std::int32_t zp_out,
               std::int8_t* out) noexcept;
+// Dense with a float32 output: out[o] = float(acc[o]) * scale[o].
+void dense_i8_to_f32(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,
+                     const std::int8_t* w, const std::int32_t* b, const float* scale, float* out) noexcept;
 // x[c][p] = requantize(bias[c] + w[c] (x[c][p] - zp_in)), in place.
 void channel_affine_i8(std::uint32_t channels, std::uint32_t plane, std::int32_t zp_in, const std::int8_t* w,
                        const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,

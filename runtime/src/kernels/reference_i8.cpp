@@ -63,6 +63,18 @@ void dense_i8(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, st
   }
 }
 
+void dense_i8_to_f32(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,
+                     const std::int8_t* w, const std::int32_t* b, const float* scale, float* out) noexcept {
+  for (std::uint32_t o = 0; o < n_out; ++o) {
+    std::int32_t acc = b[o];
+    const std::int8_t* row = w + o * n_in;
+    for (std::uint32_t i = 0; i < n_in; ++i) {
+      acc += static_cast<std::int32_t>(row[i]) * (static_cast<std::int32_t>(in[i]) - zp_in);
+    }
+    out[o] = static_cast<float>(acc) * scale[o];
+  }
+}
+
 void channel_affine_i8(std::uint32_t channels, std::uint32_t plane, std::int32_t zp_in, const std::int8_t* w,
                        const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
                        std::int32_t zp_out, std::int8_t* x) noexcept {
