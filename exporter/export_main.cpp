@@ -152,7 +152,7 @@ int main(int argc, char** argv) {
     spec.dt = cfg.dt;
     spec.substeps = static_cast<std::uint32_t>(cfg.substeps);
     spec.body = data.meta().body;
-    spec.dataset = cfg.data_dir;
+    spec.dataset = fs::proximate(cfg.data_dir).string();  // relative to the working directory where possible
     spec.dataset_hash = fnv1a_files(cfg.data_dir);
     spec.run = fs::path(run_dir).filename().string();
     spec.checkpoint = checkpoint;
@@ -216,9 +216,9 @@ int main(int argc, char** argv) {
     const auto [m32, s32] = mean_std(mse32);
     const auto [m8, s8] = mean_std(mse8);
     nlohmann::json report;
-    report["run"] = run_dir;
+    report["run"] = fs::proximate(run_dir).string();
     report["checkpoint"] = checkpoint;
-    report["dataset"] = cfg.data_dir;
+    report["dataset"] = spec.dataset;
     report["dataset_hash"] = spec.dataset_hash;
     report["files"] = {{"f32", out + ".f32.rbdm"}, {"int8", out + ".int8.rbdm"}, {"f32_bytes", f32.size()},
                        {"int8_bytes", i8.size()}, {"int8_over_f32", static_cast<double>(i8.size()) / static_cast<double>(f32.size())}};

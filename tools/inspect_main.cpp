@@ -51,7 +51,7 @@ std::size_t parameter_bytes(const schema::Layer* l) {
     add(c->multiplier(), 4); add(c->shift(), 1);
   } else if (const auto* d = l->params_as_Dense()) {
     add(d->weights_f32(), 4); add(d->bias_f32(), 4); add(d->weights_i8(), 1); add(d->bias_i32(), 4);
-    add(d->multiplier(), 4); add(d->shift(), 1);
+    add(d->multiplier(), 4); add(d->shift(), 1); add(d->dequantize_scale(), 4);
   } else if (const auto* a = l->params_as_Activation()) {
     add(a->table_i8(), 1);
   } else if (const auto* f = l->params_as_ChannelAffine()) {
@@ -69,17 +69,19 @@ void print_network(const char* title, const schema::Network* net, const rbd::Net
   }
   std::printf(", %u layers, %u parameters, %llu MACs\n", plan.layer_count, plan.parameters,
               static_cast<unsigned long long>(plan.macs));
-  std::printf("  %-3s %-10s %-10s %-34s %-12s %9s%s\n", "#", "name", "type", "details", "output", "bytes",
+  std::printf("  %-3s %-16s %-10s %-34s %-12s %9s%s\n", "#", "name", "type", "details", "output", "bytes",
               int8 ? "  output quant (scale, zp)" : "");
   for (flatbuffers::uoffset_t i = 0; i < net->layers()->size(); ++i) {
     const schema::Layer* l = net->layers()->Get(i);
     const schema::Shape* s = l->output_shape();
     char shape[40];
     std::snprintf(shape, sizeof shape, "%ux%ux%u", s->channels(), s->height(), s->width());
-    std::printf("  %-3u %-10s %-10s %-34s %-12s %9zu", i, l->name() ? l->name()->c_str() : "", kind_name(l),
+    std::printf("  %-3u %-16s %-10s %-34s %-12s %9zu", i, l->name() ? l->name()->c_str() : "", kind_name(l),
                 details(l).c_str(), shape, parameter_bytes(l));
-    if (int8) {
+    if (int8 && l->output_quant() != nullptr) {
       std::printf("  %.6g, %d", static_cast<double>(l->output_quant()->scale()), l->output_quant()->zero_point());
+    } else if (int8) {
+      std::printf("  float32 output (dequantised accumulators)");
     }
     std::printf("\n");
   }
