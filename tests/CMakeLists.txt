@@ -50,6 +50,16 @@ foreach(kind f32 int8)
             -P ${CMAKE_CURRENT_SOURCE_DIR}/golden/compare_dump.cmake)
   set_tests_properties(golden_model_${kind}_prediction PROPERTIES LABELS unit)
 endforeach()
+# The hash the Cortex-M firmware checks (tests/golden/expected/test.int8.30.fnv).
+add_test(NAME golden_model_int8_firmware_hash
+  COMMAND ${CMAKE_COMMAND} "-DEMULATOR=${rbd_emulator}" -DPROGRAM=$<TARGET_FILE:golden_predict>
+          -DMODEL=${CMAKE_CURRENT_SOURCE_DIR}/golden/models/test.int8.rbdm
+          -DFRAME0=${CMAKE_CURRENT_SOURCE_DIR}/golden/frames/frame0.rgb
+          -DFRAME1=${CMAKE_CURRENT_SOURCE_DIR}/golden/frames/frame1.rgb "-DSTATES=30;--fnv"
+          -DEXPECTED=${CMAKE_CURRENT_SOURCE_DIR}/golden/expected/test.int8.30.fnv
+          -DOUT=${CMAKE_CURRENT_BINARY_DIR}/golden_int8_30.fnv
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/golden/compare_dump.cmake)
+set_tests_properties(golden_model_int8_firmware_hash PROPERTIES LABELS unit)
 
 if(CMAKE_CROSSCOMPILING)
   include(RbdCrossTestDeps)

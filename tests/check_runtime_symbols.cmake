@@ -33,6 +33,10 @@ set(allowed_in_image
   "^_ZN?K?(3rbd|10rbd_golden|9rbd_board|12rbd_firmware|12_GLOBAL__N_1)"
   "^_Z17rbd_firmware_mainv$"
   "^rbd_(reset_handler|fault_handler|vector_table)$"
+  # FlatBuffers' header-only reader and Verifier (the model loader), and the
+  # model file and frames the image links in as constant data.
+  "^_ZN?K?11flatbuffers"
+  "^rbd_(model_bytes|model_end|model_size|frame0|frame1)$"
   # GCC's constant tables for switch statements.
   "^CSWTCH\\.[0-9]+$"
   # The linker script's section bounds and stack size.
@@ -46,9 +50,15 @@ set(allowed_in_image
   "^__(eq|ne|lt|le|gt|ge|cmp|unord)sf2$"
   "^__float(un)?(si|di)sf$"
   "^__fix(uns)?sfsi$"
+  # libgcc's 64-bit integer division (the model verifier's shape arithmetic
+  # is in uint64) and its divide-by-zero hooks: integer, no state.
+  "^__aeabi_(uldivmod|ldiv0|idiv0)$"
+  "^__udivmoddi4$"
   # newlib: the block fill/copy the compiler emits for zeroing and copying
-  # structures.
+  # structures, strncmp (FlatBuffers' file identifier check) and strlen (the
+  # firmware's text output).
   "^mem(set|cpy)$"
+  "^str(ncmp|len)$"
   # newlib's sqrtf (Cortex-M3, no FPU): the correctly rounded bit-by-bit
   # square root __ieee754_sqrtf behind a wrapper that sets errno for x < 0,
   # hence errno's accessor, the reentrancy structure holding it and fdlibm's

@@ -10,6 +10,7 @@ if(NOT RBD_QEMU_MACHINE OR NOT RBD_QEMU_CPU)
   message(FATAL_ERROR "rbd: set RBD_QEMU_MACHINE and RBD_QEMU_CPU (the cortex-m4f and cortex-m3 presets do)")
 endif()
 
+enable_language(ASM)
 set(board_dir ${CMAKE_CURRENT_SOURCE_DIR}/board/mps2)
 set(linker_script ${board_dir}/mps2.ld)
 
@@ -17,15 +18,29 @@ set_source_files_properties(${board_dir}/startup.cpp PROPERTIES COMPILE_OPTIONS 
 
 # One image per variant: the real one, and one that must fail (it flips an
 # expected hash), which proves that a mismatch reaches the exit status.
+# The model check's inputs (tests/golden) and the hash the host computed of
+# its dump (tests/golden/regenerate.sh writes it).
+set(golden_dir ${PROJECT_SOURCE_DIR}/tests/golden)
+file(READ ${golden_dir}/expected/test.int8.30.fnv model_dump_fnv)
+string(STRIP "${model_dump_fnv}" model_dump_fnv)
+set_source_files_properties(app/model_data.S PROPERTIES
+  COMPILE_DEFINITIONS "RBD_MODEL_FILE=${golden_dir}/models/test.int8.rbdm;RBD_FRAME0_FILE=${golden_dir}/frames/frame0.rgb;RBD_FRAME1_FILE=${golden_dir}/frames/frame1.rgb"
+  OBJECT_DEPENDS "${golden_dir}/models/test.int8.rbdm;${golden_dir}/frames/frame0.rgb;${golden_dir}/frames/frame1.rgb")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${golden_dir}/expected/test.int8.30.fnv)
+
 function(rbd_firmware_image name)
   add_executable(${name}
     app/main.cpp
+    app/model_check.cpp
+    app/model_data.S
     ${board_dir}/startup.cpp
     ${board_dir}/semihosting_console.cpp)
   set_target_properties(${name} PROPERTIES SUFFIX .elf)
-  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests)
-  target_compile_definitions(${name} PRIVATE RBD_FIRMWARE_TARGET="${RBD_FIRMWARE_TARGET_NAME}" ${ARGN})
-  target_compile_options(${name} PRIVATE ${RBD_FLIGHT_COMPILE_OPTIONS} -fno-threadsafe-statics)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests
+                             ${PROJECT_SOURCE_DIR}/tools)
+  target_compile_definitions(${name} PRIVATE RBD_FIRMWARE_TARGET="${RBD_FIRMWARE_TARGET_NAME}"
+                             RBD_MODEL_DUMP_FNV=${model_dump_fnv}ull ${ARGN})
+  target_compile_options(${name} PRIVATE "$<$<COMPILE_LANGUAGE:CXX>:${RBD_FLIGHT_COMPILE_OPTIONS};-fno-threadsafe-statics>")
   target_link_libraries(${name} PRIVATE rbd::runtime)
   # No C library start-up files and no default libraries: only what is named
   # here is linked, and the symbol check says which parts of it may be used.

@@ -56,5 +56,6 @@ row("" "text" "data" "bss")
 row("image ${elf_name}" ${image_text} ${image_data} ${image_bss})
 row("runtime archive librbd_runtime.a (all code)" ${lib_text} ${lib_data} ${lib_bss})
 row("runtime code linked into the image" ${linked_text} "-" "-")
-message("The image's bss holds the golden checks' workspace (28,000 bytes of rollout states)"
-        " and the 16 KB static stack; the runtime itself has no data and no bss.")
+message("The image's text includes the int8 test model (tests/golden/models/test.int8.rbdm) and two frames as"
+        " constant data; its bss holds 28 KiB shared by the golden checks' workspace and the predictor's arena,"
+        " the 16 KiB static stack and the model check's buffers. The runtime itself has no data and no bss.")

@@ -1,4 +1,4 @@
-// golden_predict MODEL FRAME0.rgb FRAME1.rgb STATES
+// golden_predict MODEL FRAME0.rgb FRAME1.rgb STATES [--fnv]
 // Prints the exact-hex prediction dump (tools/prediction_dump.h, the format
 // of `rbd-predict --dump`) using only the flight runtime, so that every
 // build of the bit-exactness matrix and every cross target can compare it
@@ -27,8 +27,10 @@ bool read_file(const char* path, std::vector<std::uint8_t>* out) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc != 5) {
-    std::fprintf(stderr, "usage: golden_predict MODEL FRAME0.rgb FRAME1.rgb STATES\n");
+  const bool fnv = argc == 6 && std::string(argv[5]) == "--fnv";
+  if (argc != 5 && !fnv) {
+    std::fprintf(stderr, "usage: golden_predict MODEL FRAME0.rgb FRAME1.rgb STATES [--fnv]\n"
+                         "  --fnv: print the FNV-1a 64 hash of the dump instead of the dump (the firmware's check)\n");
     return 2;
   }
   std::vector<std::uint8_t> file, frame0, frame1;
@@ -50,9 +52,22 @@ int main(int argc, char** argv) {
   const auto states = static_cast<std::uint32_t>(std::strtoul(argv[4], nullptr, 10));
   std::vector<rbd::RigidBodyState> future(states);
   std::vector<std::uint8_t> image(frame0.size());
-  auto to_stdout = [](const char* text, std::size_t n) { std::fwrite(text, 1, n, stdout); };
+  std::uint64_t hash = 0xcbf29ce484222325ull;
+  auto sink = [fnv, &hash](const char* text, std::size_t n) {
+    if (!fnv) {
+      std::fwrite(text, 1, n, stdout);
+      return;
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      hash ^= static_cast<unsigned char>(text[i]);
+      hash *= 0x100000001b3ull;
+    }
+  };
   const rbd::Status st = rbd::tools::predict_and_dump(predictor, model, frame0.data(), frame1.data(), frame0.size(),
-                                                      states, future.data(), image.data(), to_stdout);
+                                                      states, future.data(), image.data(), sink);
+  if (fnv) {
+    std::printf("0x%016llx\n", static_cast<unsigned long long>(hash));
+  }
   if (st != rbd::Status::kOk) {
     std::fprintf(stderr, "golden_predict: %s\n", rbd::status_name(st));
     return 1;

@@ -8,4 +8,7 @@ for m in f32 int8; do
     --frames tests/golden/frames/frame0.rgb tests/golden/frames/frame1.rgb --steps 99 --dump \
     > tests/golden/expected/test.$m.dump
 done
-echo "regenerated tests/golden/expected/*.dump"
+# The firmware's check: the hash of the int8 model's 30-state dump.
+build/host-release/tests/golden_predict tests/golden/models/test.int8.rbdm tests/golden/frames/frame0.rgb \
+  tests/golden/frames/frame1.rgb 30 --fnv > tests/golden/expected/test.int8.30.fnv
+echo "regenerated tests/golden/expected/*.dump and test.int8.30.fnv"

@@ -3,12 +3,15 @@
 // suites run) and compares them with the committed hashes. Exit status 0 if
 // every check matches, 1 otherwise.
 //
-// Memory: everything is static (the checks' workspace in .bss), there is no
-// heap. A model-prediction check adds its model file and frames as const
-// arrays (.rodata, in flash) and its arena as one more static buffer, and
-// appends its Check to the list below.
+// Then the model-prediction check (app/model_check.h): the int8 test model
+// and two frames are constant data in flash, and the predictor's arena
+// shares static memory with the runtime checks' workspace, which are done by
+// then.
+//
+// Memory: everything is static, there is no heap.
 #include <cstdint>
 
+#include "app/model_check.h"
 #include "app/text_format.h"
 #include "board/board.h"
 #include "golden/golden_runtime.h"
@@ -19,9 +22,19 @@
 
 namespace {
 
-// The checks' memory, static: 28 KB of rollout states.
-rbd_golden::Workspace g_workspace;
-rbd_golden::Check g_checks[rbd_golden::kRuntimeCheckCount];
+#ifndef RBD_MODEL_DUMP_FNV
+#error "RBD_MODEL_DUMP_FNV (tests/golden/expected/test.int8.30.fnv) must be defined by the build"
+#endif
+
+// One static block for the runtime checks' 28 KB of rollout states and,
+// after them, the predictor's arena.
+union SharedMemory {
+  rbd_golden::Workspace workspace;
+  alignas(8) std::uint8_t arena[28 * 1024];
+};
+SharedMemory g_memory;
+constexpr int kCheckCount = rbd_golden::kRuntimeCheckCount + 1;
+rbd_golden::Check g_checks[kCheckCount];
 
 void write_line(const char* a, const char* b = "", const char* c = "", const char* d = "") noexcept {
   rbd_board::console_write(a);
@@ -53,7 +66,11 @@ void report(const rbd_golden::Check& check) noexcept {
 
 int rbd_firmware_main() noexcept {
   write_line("rbd golden checks on ", RBD_FIRMWARE_TARGET);
-  static_cast<void>(rbd_golden::run_runtime_checks(g_workspace, g_checks));
+  rbd_golden::Check (&runtime_checks)[rbd_golden::kRuntimeCheckCount] =
+      *reinterpret_cast<rbd_golden::Check(*)[rbd_golden::kRuntimeCheckCount]>(&g_checks[0]);
+  static_cast<void>(rbd_golden::run_runtime_checks(g_memory.workspace, runtime_checks));
+  g_checks[kCheckCount - 1] = {"int8 model prediction (30 states + images)", RBD_MODEL_DUMP_FNV,
+                               rbd_firmware::model_prediction_hash(g_memory.arena, sizeof g_memory.arena)};
 #ifdef RBD_FIRMWARE_EXPECT_MISMATCH
   // The image that proves a mismatch fails the run (CTest expects it to).
   g_checks[0].expected ^= 1u;
