@@ -35,7 +35,7 @@ void ProgressBar::finish(const std::string& note) {
     return;
   }
   finished_ = true;
-  done_ = total_;
+  // The bar ends where the work ended: a run stopped early shows how far it got.
   if (tty_ || last_decile_ != 10) {
     draw(note, true);
   }

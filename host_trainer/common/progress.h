@@ -14,7 +14,7 @@ class ProgressBar {
   // Sets the number of finished items (monotonic) and an optional note
   // (e.g. current losses); redraws at most 10 times a second.
   void update(std::int64_t done, const std::string& note = "");
-  // Draws the final state and ends the line.
+  // Draws the final state (as last set by update) and ends the line.
   void finish(const std::string& note = "");
 
  private:
