@@ -49,6 +49,16 @@ foreach(kind f32 int8)
             -DOUT=${CMAKE_CURRENT_BINARY_DIR}/golden_${kind}.dump
             -P ${CMAKE_CURRENT_SOURCE_DIR}/golden/compare_dump.cmake)
   set_tests_properties(golden_model_${kind}_prediction PROPERTIES LABELS unit)
+  # The shipped prism model on a frame pair of the held-out demo set.
+  add_test(NAME golden_shipped_prism_${kind}_prediction
+    COMMAND ${CMAKE_COMMAND} "-DEMULATOR=${rbd_emulator}" -DPROGRAM=$<TARGET_FILE:golden_predict>
+            -DMODEL=${CMAKE_SOURCE_DIR}/models/prism.${kind}.rbdm
+            -DFRAME0=${CMAKE_CURRENT_SOURCE_DIR}/golden/frames/prism_frame0.rgb
+            -DFRAME1=${CMAKE_CURRENT_SOURCE_DIR}/golden/frames/prism_frame1.rgb -DSTATES=100
+            -DEXPECTED=${CMAKE_CURRENT_SOURCE_DIR}/golden/expected/prism.${kind}.dump
+            -DOUT=${CMAKE_CURRENT_BINARY_DIR}/golden_prism_${kind}.dump
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/golden/compare_dump.cmake)
+  set_tests_properties(golden_shipped_prism_${kind}_prediction PROPERTIES LABELS unit)
 endforeach()
 # The hash the Cortex-M firmware checks (tests/golden/expected/test.int8.30.fnv).
 add_test(NAME golden_model_int8_firmware_hash

@@ -8,6 +8,13 @@ for m in f32 int8; do
     --frames tests/golden/frames/frame0.rgb tests/golden/frames/frame1.rgb --steps 99 --dump \
     > tests/golden/expected/test.$m.dump
 done
+# The shipped prism models on frames 0 and 1 of trajectory 0 of the demo's
+# held-out set (./rbd datagen --body prism --n 50 --seed 12345).
+for m in f32 int8; do
+  build/host-release/bin/rbd-predict --model models/prism.$m.rbdm \
+    --frames tests/golden/frames/prism_frame0.rgb tests/golden/frames/prism_frame1.rgb --steps 99 --dump \
+    > tests/golden/expected/prism.$m.dump
+done
 # The firmware's check: the hash of the int8 model's 30-state dump.
 build/host-release/tests/golden_predict tests/golden/models/test.int8.rbdm tests/golden/frames/frame0.rgb \
   tests/golden/frames/frame1.rgb 30 --fnv > tests/golden/expected/test.int8.30.fnv
