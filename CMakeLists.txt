@@ -61,4 +61,7 @@ endif()
 
 if(RBD_BUILD_FIRMWARE)
   add_subdirectory(firmware_examples/cortex_m_qemu)
+elseif(CMAKE_SYSTEM_NAME STREQUAL "Linux")
+  # The embedded-Linux loop: host builds and the Linux cross targets.
+  add_subdirectory(firmware_examples/linux_flight)
 endif()
