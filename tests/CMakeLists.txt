@@ -20,9 +20,14 @@ add_test(NAME runtime_symbols_image_check_rejects_bad_objects
           -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
 set_tests_properties(runtime_symbols_image_check_rejects_bad_objects PROPERTIES
   WILL_FAIL TRUE FIXTURES_REQUIRED bad_symbol_lib)
+# The bad archive is deleted after use, so no build tree keeps a library that
+# breaks the flight rules lying next to the real one.
+add_test(NAME runtime_symbols_check_bad_library_cleanup
+  COMMAND ${CMAKE_COMMAND} -E rm -f $<TARGET_FILE:rbd_symbol_check_bad>)
+set_tests_properties(runtime_symbols_check_bad_library_cleanup PROPERTIES FIXTURES_CLEANUP bad_symbol_lib)
 set_tests_properties(runtime_symbols_no_heap_no_exceptions_no_libm
   runtime_symbols_check_rejects_bad_library_build runtime_symbols_check_rejects_bad_library
-  runtime_symbols_image_check_rejects_bad_objects
+  runtime_symbols_image_check_rejects_bad_objects runtime_symbols_check_bad_library_cleanup
   PROPERTIES LABELS unit)
 
 # Bare metal has no GoogleTest: there the firmware image runs the golden
