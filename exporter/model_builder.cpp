@@ -82,6 +82,16 @@ std::string finish(fb::FlatBufferBuilder& b, schema::NumberType type, const Comm
 
 schema::Shape to_schema(const TensorShape& s) { return schema::Shape(s.channels, s.height, s.width); }
 
+// Max-pool and up-sampling: the same table in float32 and int8 models.
+fb::Offset<void> rearrangement_params(fb::FlatBufferBuilder& b, const FloatLayer& l, schema::LayerParams* type) {
+  if (l.type == LayerType::kMaxPool2d) {
+    *type = schema::LayerParams::MaxPool2d;
+    return schema::CreateMaxPool2d(b, l.pool_size, l.pool_stride).Union();
+  }
+  *type = schema::LayerParams::Upsample;
+  return schema::CreateUpsample(b, l.factor).Union();
+}
+
 fb::Offset<schema::Network> build_f32_network(fb::FlatBufferBuilder& b, const FloatNetwork& net) {
   const std::vector<TensorShape> shapes = infer_shapes(net);
   std::vector<fb::Offset<schema::Layer>> layers;
@@ -102,12 +112,8 @@ fb::Offset<schema::Network> build_f32_network(fb::FlatBufferBuilder& b, const Fl
                      .Union();
         break;
       case LayerType::kMaxPool2d:
-        type = schema::LayerParams::MaxPool2d;
-        params = schema::CreateMaxPool2d(b, l.pool_size, l.pool_stride).Union();
-        break;
       case LayerType::kUpsample:
-        type = schema::LayerParams::Upsample;
-        params = schema::CreateUpsample(b, l.factor).Union();
+        params = rearrangement_params(b, l, &type);
         break;
       case LayerType::kActivation:
         type = schema::LayerParams::Activation;
@@ -214,12 +220,8 @@ fb::Offset<schema::Network> build_int8_network(fb::FlatBufferBuilder& b, const F
         break;
       }
       case LayerType::kMaxPool2d:
-        type = schema::LayerParams::MaxPool2d;
-        params = schema::CreateMaxPool2d(b, l.pool_size, l.pool_stride).Union();
-        break;
       case LayerType::kUpsample:
-        type = schema::LayerParams::Upsample;
-        params = schema::CreateUpsample(b, l.factor).Union();
+        params = rearrangement_params(b, l, &type);
         break;
       case LayerType::kActivation: {
         out = choose_quant(ranges[i + 1]);

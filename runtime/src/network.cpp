@@ -11,6 +11,18 @@ kernels::Conv2dGeometry geometry(const schema::Conv2d* p, const schema::Shape& i
           p->padding()};
 }
 
+// Max-pool and up-sampling only move values, the same for every element type.
+template <typename T>
+void rearrange(const schema::Layer* layer, const schema::Shape& in, const T* src, T* dst) noexcept {
+  const schema::Shape& out = *layer->output_shape();
+  if (const schema::MaxPool2d* p = layer->params_as_MaxPool2d()) {
+    kernels::maxpool2d(in.channels(), in.height(), in.width(), p->size(), p->stride(), out.height(), out.width(), src,
+                       dst);
+  } else if (const schema::Upsample* u = layer->params_as_Upsample()) {
+    kernels::upsample_nearest(in.channels(), in.height(), in.width(), u->factor(), src, dst);
+  }
+}
+
 // One layer, float32. Returns true when the output went to the other buffer.
 bool layer_f32(const schema::Layer* layer, const schema::Shape& in, const float* src, float* dst, float* self) noexcept {
   const schema::Shape& out = *layer->output_shape();
@@ -25,16 +37,10 @@ bool layer_f32(const schema::Layer* layer, const schema::Shape& in, const float*
       kernels::dense_f32(p->in_features(), p->out_features(), src, p->weights_f32()->data(), p->bias_f32()->data(), dst);
       return true;
     }
-    case schema::LayerParams::MaxPool2d: {
-      const schema::MaxPool2d* p = layer->params_as_MaxPool2d();
-      kernels::maxpool2d(in.channels(), in.height(), in.width(), p->size(), p->stride(), out.height(), out.width(), src,
-                         dst);
+    case schema::LayerParams::MaxPool2d:
+    case schema::LayerParams::Upsample:
+      rearrange(layer, in, src, dst);
       return true;
-    }
-    case schema::LayerParams::Upsample: {
-      kernels::upsample_nearest(in.channels(), in.height(), in.width(), layer->params_as_Upsample()->factor(), src, dst);
-      return true;
-    }
     case schema::LayerParams::Activation: {
       const schema::Activation* p = layer->params_as_Activation();
       kernels::activation_f32(p->kind(), p->alpha(), out.channels() * out.height() * out.width(), self);
@@ -75,16 +81,10 @@ bool layer_i8(const schema::Layer* layer, const schema::Shape& in, std::int32_t 
                         p->multiplier()->data(), p->shift()->data(), zp_out, dst);
       return true;
     }
-    case schema::LayerParams::MaxPool2d: {
-      const schema::MaxPool2d* p = layer->params_as_MaxPool2d();
-      kernels::maxpool2d(in.channels(), in.height(), in.width(), p->size(), p->stride(), out.height(), out.width(), src,
-                         dst);
+    case schema::LayerParams::MaxPool2d:
+    case schema::LayerParams::Upsample:
+      rearrange(layer, in, src, dst);
       return true;
-    }
-    case schema::LayerParams::Upsample: {
-      kernels::upsample_nearest(in.channels(), in.height(), in.width(), layer->params_as_Upsample()->factor(), src, dst);
-      return true;
-    }
     case schema::LayerParams::Activation: {
       kernels::lookup_i8(out.channels() * out.height() * out.width(), layer->params_as_Activation()->table_i8()->data(),
                          self);
