@@ -15,6 +15,7 @@
 
 #include "atomic_output.h"
 #include "dataset.h"
+#include "memory.h"
 #include "model_builder.h"
 #include "progress.h"
 #include "rbd/network.h"
@@ -106,6 +107,7 @@ double runtime_rollout_mse(RuntimeModel& rt, const rbd::trainer::Dataset& data, 
 }  // namespace
 
 int main(int argc, char** argv) {
+  rbd::host::retain_freed_memory(argv);  // memory.h: large tensors are reused, not faulted in again
   CLI::App app{
       "Export a trained so3 run to the flight runtime: folds BatchNorm, writes OUT.f32.rbdm, calibrates\n"
       "activation ranges on training frames with the runtime's float kernels, quantises to int8\n"

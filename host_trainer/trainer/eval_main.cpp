@@ -6,8 +6,10 @@
 #include <exception>
 
 #include "eval.h"
+#include "memory.h"
 
 int main(int argc, char** argv) {
+  rbd::host::retain_freed_memory(argv);  // memory.h: large tensors are reused, not faulted in again
   rbd::trainer::EvalOptions o;
   CLI::App app{
       "Evaluate a run (docs/evaluation.md): every model gets the first two frames of each trajectory\n"

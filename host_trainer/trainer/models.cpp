@@ -47,7 +47,10 @@ EncoderImpl::EncoderImpl() {
 Tensor EncoderImpl::forward(const Tensor& images) {
   TORCH_CHECK(images.dim() == 4 && images.size(1) == 3 && images.size(2) == 28 && images.size(3) == 28,
               "encoder: expected (N, 3, 28, 28) images, got ", images.sizes());
-  Tensor x = F::elu(conv1_(images));                  // 16 x 26 x 26
+  // Channels-last (NHWC) storage lets oneDNN run the convolutions and their
+  // backward passes without reorders (docs/performance.md); the memory
+  // format changes strides only, never values or shapes.
+  Tensor x = F::elu(conv1_(images.contiguous(torch::MemoryFormat::ChannelsLast)));  // 16 x 26 x 26
   x = F::max_pool2d(F::elu(conv2_(x)), F::MaxPool2dFuncOptions(2));  // 16 x 12 x 12
   x = bn1_(x);
   x = F::elu(conv3_(x));                              // 32 x 10 x 10
@@ -78,11 +81,11 @@ Tensor DecoderImpl::forward(const Tensor& latent) {
   const auto up2 = F::InterpolateFuncOptions().scale_factor(std::vector<double>{2.0, 2.0}).mode(torch::kNearest);
   Tensor x = F::elu(dense1_(latent));
   x = F::elu(dense2_(x));
-  x = F::elu(dense3_(x)).view({-1, 32, 4, 4});
+  x = F::elu(dense3_(x)).view({-1, 32, 4, 4}).contiguous(torch::MemoryFormat::ChannelsLast);  // as the encoder
   x = bn1_(F::elu(conv1_(F::interpolate(x, up2))));  // 32 x 8 x 8
   x = bn2_(F::elu(conv2_(F::interpolate(x, up2))));  // 16 x 16 x 16
   x = F::elu(conv3_(F::interpolate(x, up2)));        // 16 x 30 x 30
-  return conv4_(x);                                  // 3 x 28 x 28, linear
+  return conv4_(x).contiguous();                     // 3 x 28 x 28, linear, NCHW
 }
 
 // ---------------------------------------------------------------- inertia

@@ -5,9 +5,11 @@
 #include <cstdio>
 #include <exception>
 
+#include "memory.h"
 #include "train.h"
 
 int main(int argc, char** argv) {
+  rbd::host::retain_freed_memory(argv);  // memory.h: large tensors are reused, not faulted in again
   rbd::trainer::TrainOptions o;
   CLI::App app{
       "Train a model that predicts 3D rigid-body rotation from images (docs/training.md).\n"
