@@ -265,6 +265,8 @@ TrainSummary run_training(const TrainOptions& o) {
   if (!(o.lr > 0.0)) throw std::runtime_error("--lr must be > 0");
   if (o.substeps < 1) throw std::runtime_error("--substeps must be >= 1");
   if (o.max_minutes < 0.0) throw std::runtime_error("--max-minutes must be >= 0");
+  if (!(o.checkpoint_minutes >= 0.0)) throw std::runtime_error("--checkpoint-minutes must be >= 0");
+  if (o.max_bad_batches < 1) throw std::runtime_error("--max-bad-batches must be >= 1");
 
   const std::string preset = o.loss_preset.empty() ? (kind == ModelKind::kSo3 ? "all" : "dyn-ae") : o.loss_preset;
   LossWeights w = preset_weights(preset);
@@ -363,6 +365,12 @@ TrainSummary run_training(const TrainOptions& o) {
     return minutes >= o.max_minutes;
   };
   auto params = model->parameters();
+  auto last_checkpoint_time = std::chrono::steady_clock::now();
+  auto write_last_checkpoint = [&] {
+    rbd::host::write_file_atomic(last_path, checkpoint_bytes(*model, optimizer, pos));
+    last_checkpoint_time = std::chrono::steady_clock::now();
+  };
+  std::int64_t bad_in_a_row = 0;
 
   while (pos.epoch < o.epochs) {
     std::vector<std::int64_t> order(static_cast<std::size_t>(n_windows));
@@ -384,16 +392,35 @@ TrainSummary run_training(const TrainOptions& o) {
       optimizer.zero_grad();
       const LossTerms terms = compute_losses(*model, frames, w);
       const double total = terms.total.item<double>();
-      if (std::isfinite(total)) {
+      bool good = std::isfinite(total);
+      if (good) {
         terms.total.backward();
-        torch::nn::utils::clip_grad_norm_(params, o.grad_clip);
-        optimizer.step();
-        pos.partial.add(terms, static_cast<double>(part.size()));
+        const double grad_norm = torch::nn::utils::clip_grad_norm_(params, o.grad_clip);
+        good = std::isfinite(grad_norm);
+        if (good) {
+          optimizer.step();
+          pos.partial.add(terms, static_cast<double>(part.size()));
+        }
+      }
+      if (good) {
+        bad_in_a_row = 0;
       } else {
         // A rollout that diverged (e.g. an untrained encoder giving nearly
         // opposite frames, |Omega| dt near pi, beyond RK4's stability): the
-        // batch is skipped, counted in metrics.jsonl.
+        // batch is skipped, counted in metrics.jsonl. Many in a row mean the
+        // run itself diverged: stop, leaving the last good checkpoints.
         pos.skipped += 1;
+        bad_in_a_row += 1;
+        if (bad_in_a_row >= o.max_bad_batches) {
+          if (o.progress) bar.finish("stopped: the loss is not finite");
+          throw std::runtime_error(
+              "training diverged: the loss or its gradient was not finite in " + std::to_string(bad_in_a_row) +
+              " consecutive batches (epoch " + std::to_string(pos.epoch + 1) + ", batch " + std::to_string(b + 1) +
+              "); nothing of this state was saved, " +
+              (fs::exists(last_path) ? last_path + " holds the last good state (--resume continues from it)"
+                                     : std::string("no checkpoint had been written yet")) +
+              "; try a smaller --lr, a smaller --grad-clip or more --substeps");
+        }
       }
       epoch_windows += static_cast<double>(part.size());
       pos.batch_in_epoch = b + 1;
@@ -408,13 +435,18 @@ TrainSummary run_training(const TrainOptions& o) {
         interrupted = true;
         break;
       }
+      if (b + 1 < n_batches && bad_in_a_row == 0 &&
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - last_checkpoint_time).count() >=
+              60.0 * o.checkpoint_minutes) {
+        write_last_checkpoint();  // inside the epoch: a killed run loses at most checkpoint_minutes
+      }
     }
     const double train_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - epoch_start).count();
     total_windows += epoch_windows;
     total_train_seconds += train_seconds;
     if (interrupted) {
       if (o.progress) bar.finish("stopped: --max-minutes reached");
-      rbd::host::write_file_atomic(last_path, checkpoint_bytes(*model, optimizer, pos));
+      write_last_checkpoint();
       summary.stopped_by_time = true;
       break;
     }
@@ -453,6 +485,7 @@ TrainSummary run_training(const TrainOptions& o) {
     const std::string bytes = checkpoint_bytes(*model, optimizer, pos);
     if (is_best) rbd::host::write_file_atomic(best_path, bytes);
     rbd::host::write_file_atomic(last_path, bytes);
+    last_checkpoint_time = std::chrono::steady_clock::now();
     summary.train.push_back(train_losses);
     summary.val.push_back(val_losses);
     std::fprintf(stderr,

@@ -36,6 +36,14 @@ struct TrainOptions {
   // Explicit weights override the preset; negative means "from the preset".
   double w_ae = -1.0, w_dyn = -1.0, w_latent_r = -1.0, w_latent_pi = -1.0;
   std::int64_t substeps = 1;        // RK4 steps per dt (so3, node)
+  // checkpoint_last.pt is also written inside an epoch once this many minutes
+  // have passed since the last write (0: after every batch), so that a killed
+  // process loses at most this much work.
+  double checkpoint_minutes = 10.0;
+  // Stop with an error after this many consecutive batches whose loss or
+  // gradient is not finite (they are skipped); the checkpoints on disk stay
+  // those of the last good state.
+  std::int64_t max_bad_batches = 20;
   bool progress = true;             // progress bar on stderr
 };
 
@@ -53,7 +61,8 @@ struct TrainSummary {
 };
 
 // Trains (or resumes) a run. Throws std::runtime_error with a clear message
-// on bad options, data or run directories.
+// on bad options, data or run directories, and when training diverges
+// (max_bad_batches consecutive non-finite batches).
 TrainSummary run_training(const TrainOptions& options);
 
 // All parameters and buffers of a checkpoint, by name (tests, tools).

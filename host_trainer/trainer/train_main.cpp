@@ -41,6 +41,12 @@ int main(int argc, char** argv) {
   app.add_option("--w-latent-r", o.w_latent_r, "weight of L_latent,R (overrides the preset; so3 only)");
   app.add_option("--w-latent-pi", o.w_latent_pi, "weight of L_latent,Pi (overrides the preset; so3 only)");
   app.add_option("--substeps", o.substeps, "RK4 steps per frame interval dt (so3, node)")->capture_default_str();
+  app.add_option("--checkpoint-minutes", o.checkpoint_minutes,
+                 "also write checkpoint_last.pt inside an epoch every this many minutes (0: every batch)")
+      ->capture_default_str();
+  app.add_option("--max-bad-batches", o.max_bad_batches,
+                 "stop with an error after this many consecutive batches with a non-finite loss or gradient")
+      ->capture_default_str();
   bool quiet = false;
   app.add_flag("--quiet", quiet, "no progress bar");
   CLI11_PARSE(app, argc, argv);

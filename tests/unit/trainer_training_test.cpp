@@ -1,7 +1,12 @@
 // End-to-end training on a tiny dataset written by the test itself: the
-// loss falls by a large factor, --resume continues exactly, evaluation runs
-// and reports, and bad run directories or options are refused clearly.
+// loss falls by a large factor, --resume continues exactly (also after
+// SIGKILL), a diverging run stops and keeps its last good checkpoint,
+// evaluation runs and reports, and bad run directories or options are refused
+// clearly.
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <nlohmann/json.hpp>
@@ -13,6 +18,8 @@
 #include <fstream>
 #include <stdexcept>
 #include <string>
+#include <thread>
+#include <vector>
 
 #include "eval.h"
 #include "train.h"
@@ -210,3 +217,120 @@ TEST_F(TinyRuns, RefusesToOverwriteAndChecksResumedOptions) {
 }
 
 }  // namespace
+
+namespace {
+
+// Nanoseconds of the last modification, or -1 if the file does not exist.
+long long mtime_ns(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return -1;
+  return static_cast<long long>(st.st_mtim.tv_sec) * 1000000000LL + st.st_mtim.tv_nsec;
+}
+
+}  // namespace
+
+// The rbd-train process is killed with SIGKILL in the middle of an epoch,
+// after it has rewritten checkpoint_last.pt a few times (--checkpoint-minutes 0:
+// after every batch; the kill may land while a checkpoint is being written).
+// --resume then ends with bitwise the parameters of a run never interrupted.
+TEST_F(TinyRuns, SigkillMidEpochThenResumeLosesNothing) {
+  rbd_test::TinyDataset spec;
+  spec.n = 8;
+  spec.steps = 7;
+  const std::string data = root_ + "/data";
+  rbd_test::write_tiny_dataset(data, spec);
+  tr::TrainOptions o = options(data, root_ + "/straight");
+  o.epochs = 2;
+  o.batch = 2;
+  o.seq_len = 4;
+  tr::run_training(o);
+  const auto reference = tr::read_checkpoint_tensors(o.out_dir + "/checkpoint_last.pt");
+
+  const std::string run = root_ + "/killed";
+  const std::string checkpoint = run + "/checkpoint_last.pt";
+  std::vector<std::string> args = {RBD_TRAIN_EXE, "--data", data, "--out", run, "--model", "so3",
+                                   "--epochs", "2", "--batch", "2", "--seq-len", "4", "--threads", "1",
+                                   "--seed", "0", "--checkpoint-minutes", "0", "--quiet"};
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  // Wait until the checkpoint has been written three times, then kill.
+  int writes = 0;
+  long long last = -1;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (writes < 3 && std::chrono::steady_clock::now() < deadline) {
+    const long long t = mtime_ns(checkpoint);
+    if (t != last && t >= 0) {
+      ++writes;
+      last = t;
+    }
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  }
+  ::kill(child, SIGKILL);
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL)
+      << "rbd-train ended before it was killed (exit status " << status << "): the test proves nothing";
+  ASSERT_GE(writes, 3) << "no checkpoint within 120 s";
+  // Killed before the end: fewer than 2 epochs in the metrics.
+  int epochs_logged = 0;
+  {
+    std::ifstream in(run + "/metrics.jsonl");
+    std::string line;
+    while (std::getline(in, line)) ++epochs_logged;
+  }
+  EXPECT_LT(epochs_logged, 2);
+
+  tr::TrainOptions resumed = options(data, run);
+  resumed.epochs = 2;
+  resumed.batch = 2;
+  resumed.seq_len = 4;
+  resumed.resume = true;
+  const tr::TrainSummary s = tr::run_training(resumed);
+  EXPECT_EQ(s.epochs_done, 2);
+  const auto after = tr::read_checkpoint_tensors(checkpoint);
+  ASSERT_EQ(after.size(), reference.size());
+  for (const auto& [name, values] : reference) {
+    ASSERT_TRUE(after.count(name)) << name;
+    EXPECT_EQ(values, after.at(name)) << name << " differs after SIGKILL + --resume";
+  }
+  std::printf("killed after %d checkpoint writes, %d epochs logged; resumed to bitwise the same parameters\n",
+              writes, epochs_logged);
+}
+
+// An absurd learning rate makes every loss after the first step infinite or
+// NaN: the run stops after --max-bad-batches of them with an error that says
+// so, and the checkpoint on disk is the last good (finite) state.
+TEST_F(TinyRuns, DivergingRunStopsAndKeepsTheLastGoodCheckpoint) {
+  rbd_test::TinyDataset spec;
+  spec.n = 8;
+  spec.steps = 7;
+  const std::string data = root_ + "/data";
+  rbd_test::write_tiny_dataset(data, spec);
+  tr::TrainOptions o = options(data, root_ + "/run");
+  o.epochs = 2;
+  o.batch = 2;
+  o.seq_len = 4;
+  o.lr = 1e30;
+  o.checkpoint_minutes = 0.0;
+  o.max_bad_batches = 3;
+  try {
+    tr::run_training(o);
+    FAIL() << "a diverged run did not stop";
+  } catch (const std::runtime_error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("not finite in 3 consecutive batches"), std::string::npos) << what;
+    EXPECT_NE(what.find("checkpoint_last.pt holds the last good state"), std::string::npos) << what;
+  }
+  const auto tensors = tr::read_checkpoint_tensors(o.out_dir + "/checkpoint_last.pt");
+  ASSERT_FALSE(tensors.empty());
+  for (const auto& [name, values] : tensors) {
+    for (float v : values) ASSERT_TRUE(std::isfinite(v)) << name << " in the kept checkpoint is not finite";
+  }
+}
