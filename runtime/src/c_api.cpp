@@ -11,10 +11,15 @@ static_assert(alignof(rbd::Model) <= alignof(rbd_model), "rbd_model storage unde
 static_assert(sizeof(rbd::Predictor) <= sizeof(rbd_predictor), "rbd_predictor storage too small");
 static_assert(alignof(rbd::Predictor) <= alignof(rbd_predictor), "rbd_predictor storage under-aligned");
 
-const rbd::Model* as_model(const rbd_model* m) { return std::launder(reinterpret_cast<const rbd::Model*>(m->opaque)); }
-rbd::Predictor* as_predictor(rbd_predictor* p) { return std::launder(reinterpret_cast<rbd::Predictor*>(p->opaque)); }
+// The objects live in the C structs' opaque storage (placement new below).
+const rbd::Model* as_model(const rbd_model* m) {
+  return std::launder(static_cast<const rbd::Model*>(static_cast<const void*>(m->opaque)));
+}
+rbd::Predictor* as_predictor(rbd_predictor* p) {
+  return std::launder(static_cast<rbd::Predictor*>(static_cast<void*>(p->opaque)));
+}
 const rbd::Predictor* as_predictor(const rbd_predictor* p) {
-  return std::launder(reinterpret_cast<const rbd::Predictor*>(p->opaque));
+  return std::launder(static_cast<const rbd::Predictor*>(static_cast<const void*>(p->opaque)));
 }
 
 rbd_status code(rbd::Status s) { return static_cast<rbd_status>(s); }
@@ -36,7 +41,8 @@ rbd_status rbd_model_load(rbd_model* model, const uint8_t* bytes, size_t size) {
   if (model == nullptr) {
     return code(rbd::Status::kInvalidArgument);
   }
-  rbd::Model* m = new (model->opaque) rbd::Model{};  // placement new into caller storage, no heap
+  // Placement new into caller storage, no heap: nothing is owned or freed.
+  rbd::Model* m = new (model->opaque) rbd::Model{};  // NOLINT(cppcoreguidelines-owning-memory)
   return code(rbd::load_model(bytes, size, m));
 }
 
@@ -48,7 +54,9 @@ rbd_status rbd_predictor_init(rbd_predictor* predictor, const rbd_model* model, 
   if (predictor == nullptr || model == nullptr) {
     return code(rbd::Status::kInvalidArgument);
   }
-  rbd::Predictor* p = new (predictor->opaque) rbd::Predictor{};
+  // Placement new into caller storage, no heap: nothing is owned or freed.
+  // cppcheck-suppress legacyUninitvar ; cppcheck 2.10 misparses this placement new (p is initialised by it)
+  rbd::Predictor* p = new (predictor->opaque) rbd::Predictor{};  // NOLINT(cppcoreguidelines-owning-memory)
   return code(p->init(*as_model(model), arena, arena_bytes));
 }
 
@@ -104,9 +112,12 @@ rbd_status rbd_rollout(const rbd_predictor* predictor, const rbd_state* initial,
     if (!rbd::ok(st)) {
       return code(st);
     }
+    // n >= 1 here (done < n_steps); cppcheck 2.10 loses that through the ternary.
+    // cppcheck-suppress knownConditionTrueFalse
     for (uint32_t i = 0; i < n; ++i) {
       out[done + i] = to_c(chunk[i]);
     }
+    // cppcheck-suppress negativeIndex ; n >= 1, as above
     state = chunk[n - 1u];
     done += n;
   }

@@ -4,5 +4,6 @@
 // they compile to nothing (no __assert_func, no abort path in flight code).
 #pragma once
 
-#define FLATBUFFERS_ASSERT(x) static_cast<void>(0)
+// FlatBuffers' configuration hook is a macro by its definition.
+#define FLATBUFFERS_ASSERT(x) static_cast<void>(0)  // NOLINT(cppcoreguidelines-macro-usage)
 #include "rbd_model_generated.h"

@@ -22,11 +22,91 @@ std::int8_t quantize(float x, const schema::Quant* q) noexcept {
   return static_cast<std::int8_t>(v < -128 ? -128 : (v > 127 ? 127 : v));
 }
 
+// Camera image (HWC bytes) -> CHW network input in the arena's first buffer.
+void write_input(const Model& m, const std::uint8_t* image, std::uint8_t* arena) noexcept {
+  const std::uint32_t H = m.image_height;
+  const std::uint32_t W = m.image_width;
+  const std::uint32_t C = m.image_channels;
+  const schema::Model* root = static_cast<const schema::Model*>(m.root);
+  if (m.number_type == NumberType::kFloat32) {
+    float* x = static_cast<float*>(static_cast<void*>(arena));  // 4-byte aligned (init)
+    const float pixel_scale = root->image()->pixel_scale();
+    const float pixel_offset = root->image()->pixel_offset();
+    for (std::uint32_t c = 0; c < C; ++c) {
+      for (std::uint32_t p = 0; p < H * W; ++p) {
+        x[c * H * W + p] = static_cast<float>(image[p * C + c]) * pixel_scale + pixel_offset;
+      }
+    }
+  } else {
+    std::int8_t* x = static_cast<std::int8_t*>(static_cast<void*>(arena));
+    for (std::uint32_t c = 0; c < C; ++c) {
+      for (std::uint32_t p = 0; p < H * W; ++p) {
+        x[c * H * W + p] = static_cast<std::int8_t>(static_cast<std::int32_t>(image[p * C + c]) - 128);
+      }
+    }
+  }
+}
+
+// The encoder's output (float, or int8 dequantised with the last layer's quantisation) -> z.
+void read_latent(const Model& m, const void* out, float z[6]) noexcept {
+  if (m.number_type == NumberType::kFloat32 || m.encoder.float_output) {
+    const float* y = static_cast<const float*>(out);
+    for (int i = 0; i < 6; ++i) {
+      z[i] = y[i];
+    }
+  } else {
+    const auto* layers = static_cast<const schema::Model*>(m.root)->encoder()->layers();
+    const schema::Quant* q = layers->Get(layers->size() - 1u)->output_quant();
+    const std::int8_t* y = static_cast<const std::int8_t*>(out);
+    for (int i = 0; i < 6; ++i) {
+      z[i] = q->scale() * static_cast<float>(static_cast<std::int32_t>(y[i]) - q->zero_point());
+    }
+  }
+}
+
+bool all_finite(const Mat3& a) noexcept {
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      if (!detmath::is_finite(a.m[r][c])) {
+        return false;
+      }
+    }
+  }
+  return true;
+}
+
+// The decoder's output (CHW, float or int8) -> image (HWC bytes).
+void write_image(const Model& m, const void* out, std::uint8_t* image) noexcept {
+  const std::uint32_t H = m.image_height;
+  const std::uint32_t W = m.image_width;
+  const std::uint32_t C = m.image_channels;
+  if (m.number_type == NumberType::kFloat32) {
+    const float* y = static_cast<const float*>(out);
+    for (std::uint32_t c = 0; c < C; ++c) {
+      for (std::uint32_t p = 0; p < H * W; ++p) {
+        image[p * C + c] = to_pixel(y[c * H * W + p]);
+      }
+    }
+  } else {
+    const auto* layers = static_cast<const schema::Model*>(m.root)->decoder()->layers();
+    const schema::Quant* q = layers->Get(layers->size() - 1u)->output_quant();
+    const std::int8_t* y = static_cast<const std::int8_t*>(out);
+    for (std::uint32_t c = 0; c < C; ++c) {
+      for (std::uint32_t p = 0; p < H * W; ++p) {
+        image[p * C + c] =
+            to_pixel(q->scale() * static_cast<float>(static_cast<std::int32_t>(y[c * H * W + p]) - q->zero_point()));
+      }
+    }
+  }
+}
+
 }  // namespace
 
 Status Predictor::init(const Model& model, void* arena, std::size_t arena_bytes) noexcept {
   model_ = nullptr;
-  if (model.root == nullptr || arena == nullptr || (reinterpret_cast<std::uintptr_t>(arena) & 3u) != 0u) {
+  // The alignment check needs the address as an integer.
+  if (model.root == nullptr || arena == nullptr ||
+      (reinterpret_cast<std::uintptr_t>(arena) & 3u) != 0u) {  // NOLINT(cppcoreguidelines-pro-type-reinterpret-cast)
     return Status::kInvalidArgument;
   }
   if (arena_bytes < required_arena_bytes(model)) {
@@ -68,49 +148,14 @@ Status Predictor::encode(const std::uint8_t* image, std::size_t image_bytes, Mat
   if (image_bytes != static_cast<std::size_t>(H) * W * C) {
     return Status::kImageMismatch;
   }
-  const schema::Model* root = static_cast<const schema::Model*>(model_->root);
-  // HWC bytes -> CHW network input.
-  if (model_->number_type == NumberType::kFloat32) {
-    float* x = static_cast<float*>(static_cast<void*>(arena_));  // 4-byte aligned (init)
-    const float scale = root->image()->pixel_scale();
-    const float offset = root->image()->pixel_offset();
-    for (std::uint32_t c = 0; c < C; ++c) {
-      for (std::uint32_t p = 0; p < H * W; ++p) {
-        x[c * H * W + p] = static_cast<float>(image[p * C + c]) * scale + offset;
-      }
-    }
-  } else {
-    std::int8_t* x = reinterpret_cast<std::int8_t*>(arena_);
-    for (std::uint32_t c = 0; c < C; ++c) {
-      for (std::uint32_t p = 0; p < H * W; ++p) {
-        x[c * H * W + p] = static_cast<std::int8_t>(static_cast<std::int32_t>(image[p * C + c]) - 128);
-      }
-    }
-  }
+  write_input(*model_, image, arena_);
   const void* out = nullptr;
-  Status st = run(0u, &out);
+  const Status st = run(0u, &out);
   if (!ok(st)) {
     return st;
   }
   float z[6];
-  if (model_->number_type == NumberType::kFloat32) {
-    const float* y = static_cast<const float*>(out);
-    for (int i = 0; i < 6; ++i) {
-      z[i] = y[i];
-    }
-  } else if (model_->encoder.float_output) {
-    const float* y = static_cast<const float*>(out);
-    for (int i = 0; i < 6; ++i) {
-      z[i] = y[i];
-    }
-  } else {
-    const auto* layers = root->encoder()->layers();
-    const schema::Quant* q = layers->Get(layers->size() - 1u)->output_quant();
-    const std::int8_t* y = static_cast<const std::int8_t*>(out);
-    for (int i = 0; i < 6; ++i) {
-      z[i] = q->scale() * static_cast<float>(static_cast<std::int32_t>(y[i]) - q->zero_point());
-    }
-  }
+  read_latent(*model_, out, z);
   if (latent != nullptr) {
     for (int i = 0; i < 6; ++i) {
       latent[i] = z[i];
@@ -168,12 +213,8 @@ Status Predictor::decode(const Mat3& inertial_R_body, std::uint8_t* image, std::
   if (image_bytes != static_cast<std::size_t>(H) * W * C) {
     return Status::kImageMismatch;
   }
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) {
-      if (!detmath::is_finite(inertial_R_body.m[r][c])) {
-        return Status::kNotFinite;
-      }
-    }
+  if (!all_finite(inertial_R_body)) {
+    return Status::kNotFinite;
   }
   // f^-1(R) = (e1, e2), the first two columns.
   const float z[6] = {inertial_R_body.m[0][0], inertial_R_body.m[1][0], inertial_R_body.m[2][0],
@@ -185,7 +226,7 @@ Status Predictor::decode(const Mat3& inertial_R_body, std::uint8_t* image, std::
       x[i] = z[i];
     }
   } else {
-    std::int8_t* x = reinterpret_cast<std::int8_t*>(arena_);
+    std::int8_t* x = static_cast<std::int8_t*>(static_cast<void*>(arena_));
     for (int i = 0; i < 6; ++i) {
       x[i] = quantize(z[i], root->decoder()->input_quant());
     }
@@ -195,24 +236,7 @@ Status Predictor::decode(const Mat3& inertial_R_body, std::uint8_t* image, std::
   if (!ok(st)) {
     return st;
   }
-  if (model_->number_type == NumberType::kFloat32) {
-    const float* y = static_cast<const float*>(out);
-    for (std::uint32_t c = 0; c < C; ++c) {
-      for (std::uint32_t p = 0; p < H * W; ++p) {
-        image[p * C + c] = to_pixel(y[c * H * W + p]);
-      }
-    }
-  } else {
-    const auto* layers = root->decoder()->layers();
-    const schema::Quant* q = layers->Get(layers->size() - 1u)->output_quant();
-    const std::int8_t* y = static_cast<const std::int8_t*>(out);
-    for (std::uint32_t c = 0; c < C; ++c) {
-      for (std::uint32_t p = 0; p < H * W; ++p) {
-        image[p * C + c] =
-            to_pixel(q->scale() * static_cast<float>(static_cast<std::int32_t>(y[c * H * W + p]) - q->zero_point()));
-      }
-    }
-  }
+  write_image(*model_, out, image);
   return Status::kOk;
 }
 

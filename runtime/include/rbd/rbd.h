@@ -13,8 +13,8 @@
 #ifndef RBD_RBD_H
 #define RBD_RBD_H
 
-#include <stddef.h>
-#include <stdint.h>
+#include <stddef.h>  // NOLINT(hicpp-deprecated-headers): a C header, compiled as C by firmware
+#include <stdint.h>  // NOLINT(hicpp-deprecated-headers): a C header, compiled as C by firmware
 
 #ifdef __cplusplus
 extern "C" {

@@ -4,6 +4,7 @@
 // functions do no checking of their own.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 
 #include "../fb.h"

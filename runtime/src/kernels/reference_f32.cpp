@@ -4,6 +4,9 @@
 namespace rbd {
 namespace kernels {
 
+// The reference convolution stays one plain loop nest in a fixed summation
+// order: it is the oracle for any optimised kernel (docs/runtime.md).
+// NOLINTNEXTLINE(readability-function-cognitive-complexity)
 void conv2d_f32(const Conv2dGeometry& g, const float* in, const float* w, const float* b, float* out) noexcept {
   const std::int32_t pad = static_cast<std::int32_t>(g.padding);
   const std::int32_t in_h = static_cast<std::int32_t>(g.in_height);
@@ -39,7 +42,7 @@ void dense_f32(std::uint32_t n_in, std::uint32_t n_out, const float* in, const f
                float* out) noexcept {
   for (std::uint32_t o = 0; o < n_out; ++o) {
     float acc = b[o];
-    const float* row = w + o * n_in;
+    const float* row = w + static_cast<std::size_t>(o) * n_in;
     for (std::uint32_t i = 0; i < n_in; ++i) {
       acc += row[i] * in[i];
     }
@@ -53,6 +56,8 @@ void activation_f32(schema::ActivationKind kind, float alpha, std::uint32_t n, f
       return;
     case schema::ActivationKind::Elu:
       for (std::uint32_t i = 0; i < n; ++i) {
+        // detmath has no expm1, and this expression defines the golden ELU bits.
+        // cppcheck-suppress unpreciseMathCall
         x[i] = x[i] > 0.0f ? x[i] : alpha * (detmath::exp(x[i]) - 1.0f);
       }
       return;

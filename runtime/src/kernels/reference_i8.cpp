@@ -5,17 +5,24 @@ namespace kernels {
 
 // Signed right shift must be arithmetic (floor division by 2^s); C++20
 // guarantees it and every supported compiler does it already.
-static_assert((-5 >> 1) == -3, "arithmetic right shift required");
+// This assertion is the check of that shift, so it shifts a negative value.
+// cppcheck-suppress shiftNegativeLHS
+static_assert((-5 >> 1) == -3, "arithmetic right shift required");  // NOLINT(hicpp-signed-bitwise)
 
 std::int8_t requantize(std::int32_t acc, std::int32_t multiplier, std::uint32_t shift, std::int32_t zp_out) noexcept {
   const std::int64_t product = static_cast<std::int64_t>(acc) * static_cast<std::int64_t>(multiplier);
-  const std::int64_t rounded = (product + (static_cast<std::int64_t>(1) << (shift - 1u))) >> shift;
+  const std::int64_t half = static_cast<std::int64_t>(std::uint64_t{1} << (shift - 1u));  // shift in [1, 62]
+  // Arithmetic right shift of the signed product: floor division by 2^shift (docs/model-format.md).
+  const std::int64_t rounded = (product + half) >> shift;  // NOLINT(hicpp-signed-bitwise)
   std::int64_t q = rounded + zp_out;
   q = q < -128 ? -128 : q;
   q = q > 127 ? 127 : q;
   return static_cast<std::int8_t>(q);
 }
 
+// The reference convolution stays one plain loop nest in a fixed summation
+// order: it is the oracle for any optimised kernel (docs/runtime.md).
+// NOLINTNEXTLINE(readability-function-cognitive-complexity)
 void conv2d_i8(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
                const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift, std::int32_t zp_out,
                std::int8_t* out) noexcept {
@@ -55,7 +62,7 @@ void dense_i8(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, st
               std::int8_t* out) noexcept {
   for (std::uint32_t o = 0; o < n_out; ++o) {
     std::int32_t acc = b[o];
-    const std::int8_t* row = w + o * n_in;
+    const std::int8_t* row = w + static_cast<std::size_t>(o) * n_in;
     for (std::uint32_t i = 0; i < n_in; ++i) {
       acc += static_cast<std::int32_t>(row[i]) * (static_cast<std::int32_t>(in[i]) - zp_in);
     }
@@ -67,7 +74,7 @@ void dense_i8_to_f32(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t*
                      const std::int8_t* w, const std::int32_t* b, const float* scale, float* out) noexcept {
   for (std::uint32_t o = 0; o < n_out; ++o) {
     std::int32_t acc = b[o];
-    const std::int8_t* row = w + o * n_in;
+    const std::int8_t* row = w + static_cast<std::size_t>(o) * n_in;
     for (std::uint32_t i = 0; i < n_in; ++i) {
       acc += static_cast<std::int32_t>(row[i]) * (static_cast<std::int32_t>(in[i]) - zp_in);
     }
@@ -80,9 +87,9 @@ void channel_affine_i8(std::uint32_t channels, std::uint32_t plane, std::int32_t
                        std::int32_t zp_out, std::int8_t* x) noexcept {
   for (std::uint32_t c = 0; c < channels; ++c) {
     for (std::uint32_t p = 0; p < plane; ++p) {
-      std::int8_t& v = x[c * plane + p];
-      const std::int32_t acc = b[c] + static_cast<std::int32_t>(w[c]) * (static_cast<std::int32_t>(v) - zp_in);
-      v = requantize(acc, multiplier[c], shift[c], zp_out);
+      const std::size_t i = static_cast<std::size_t>(c) * plane + p;
+      const std::int32_t acc = b[c] + static_cast<std::int32_t>(w[c]) * (static_cast<std::int32_t>(x[i]) - zp_in);
+      x[i] = requantize(acc, multiplier[c], shift[c], zp_out);
     }
   }
 }
