@@ -30,6 +30,25 @@ set_tests_properties(runtime_symbols_no_heap_no_exceptions_no_libm
   runtime_symbols_image_check_rejects_bad_objects runtime_symbols_check_bad_library_cleanup
   PROPERTIES LABELS unit)
 
+# Static analysis of runtime/ (clang-tidy-14 + cppcheck, label "static"), in
+# host builds with host tools only: the runtime-* and cross builds of the
+# bit-exactness matrix compile the same sources and would only repeat it.
+# Its compile database lives in this build tree, so parallel builds never share one.
+if(RBD_BUILD_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING)
+  find_program(RBD_CLANG_TIDY_14 clang-tidy-14)
+  find_program(RBD_CPPCHECK cppcheck)
+  find_program(RBD_CLANGXX_14 clang++-14)
+  if(RBD_CLANG_TIDY_14 AND RBD_CPPCHECK AND RBD_CLANGXX_14)
+    add_test(NAME runtime_static_analysis
+      COMMAND ${CMAKE_SOURCE_DIR}/scripts/static-analysis.sh -j 2 --build-dir ${CMAKE_BINARY_DIR}/static-analysis)
+    set_tests_properties(runtime_static_analysis PROPERTIES
+      LABELS static PROCESSORS 2 TIMEOUT 300
+      ENVIRONMENT "CLANG_TIDY=${RBD_CLANG_TIDY_14};CPPCHECK=${RBD_CPPCHECK};CLANGXX=${RBD_CLANGXX_14}")
+  else()
+    message(STATUS "rbd: clang-tidy-14, cppcheck or clang++-14 not found: no runtime_static_analysis test")
+  endif()
+endif()
+
 # Bare metal has no GoogleTest: there the firmware image runs the golden
 # checks (firmware_examples/cortex_m_qemu).
 if(CMAKE_SYSTEM_NAME STREQUAL "Generic")
