@@ -9,6 +9,7 @@ project(rbd VERSION 0.1.0 LANGUAGES CXX)
 option(RBD_BUILD_TESTS "Build the unit tests (GoogleTest, Eigen reference)" ON)
 option(RBD_BUILD_HOST_TOOLS "Build the host command-line tools (CLI11)" ON)
 option(RBD_WITH_TORCH "Build the LibTorch parts (trainer, exporter, benchmarks)" OFF)
+option(RBD_FUZZ "Build the libFuzzer harnesses of the runtime (clang; tests/fuzz/README.md)" OFF)
 
 # Bare metal (toolchains/arm-none-eabi-*.cmake) has no operating system: it
 # builds the runtime, the firmware examples and their checks, nothing else.
@@ -20,6 +21,11 @@ option(RBD_BUILD_FIRMWARE "Build the bare-metal firmware examples (bare-metal to
 if(CMAKE_CROSSCOMPILING AND (RBD_BUILD_HOST_TOOLS OR RBD_WITH_TORCH))
   message(FATAL_ERROR "rbd: a cross build holds the runtime and its tests only: "
                       "set RBD_BUILD_HOST_TOOLS=OFF and RBD_WITH_TORCH=OFF (the cross presets do)")
+endif()
+if(RBD_FUZZ AND (RBD_BUILD_TESTS OR CMAKE_CROSSCOMPILING))
+  # The fuzz build instruments the runtime library with sanitizers; the unit
+  # tests' symbol checks and golden runs need the uninstrumented one.
+  message(FATAL_ERROR "rbd: RBD_FUZZ=ON is a host build of its own: set RBD_BUILD_TESTS=OFF (cmake --preset fuzz does)")
 endif()
 if(RBD_BUILD_FIRMWARE AND NOT RBD_BARE_METAL)
   message(FATAL_ERROR "rbd: RBD_BUILD_FIRMWARE needs a bare-metal toolchain (toolchains/arm-none-eabi-*.cmake)")
@@ -57,6 +63,11 @@ endif()
 if(RBD_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+
+if(RBD_FUZZ)
+  enable_testing()
+  add_subdirectory(tests/fuzz)
 endif()
 
 if(RBD_BUILD_FIRMWARE)
