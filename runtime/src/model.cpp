@@ -55,6 +55,27 @@ bool all_finite(const V* v) noexcept {
   return true;
 }
 
+// The int32 accumulator bound of an int8 linear layer with `out` channels
+// and `fan_in` (<= kMaxFanIn) terms per output, whose weights and bias have
+// the right lengths: |acc| <= fan_in * 127 * 255 + |bias| < 2^31.
+Status check_int8_accumulator(const Checker& c, std::uint32_t out, std::uint64_t fan_in,
+                              const flatbuffers::Vector<std::int8_t>* w,
+                              const flatbuffers::Vector<std::int32_t>* b) noexcept {
+  const std::int64_t headroom = (static_cast<std::int64_t>(1) << 31) - 1 - static_cast<std::int64_t>(fan_in) * 127 * 255;
+  for (std::uint32_t o = 0; o < out; ++o) {
+    const std::int64_t bias = b->Get(o);
+    if (bias > headroom || -bias > headroom) {
+      return c.fail(Status::kModelQuantisation, "int32 bias so large that the accumulator could overflow");
+    }
+  }
+  for (flatbuffers::uoffset_t i = 0; i < w->size(); ++i) {
+    if (w->Get(i) == -128) {
+      return c.fail(Status::kModelQuantisation, "int8 weight -128 (symmetric weights are in [-127, 127])");
+    }
+  }
+  return Status::kOk;
+}
+
 // Int8 requantisation parameters and the accumulator bound of a linear
 // layer with `out` channels and `fan_in` terms per output.
 Status check_int8_linear(const Checker& c, std::uint32_t out, std::uint64_t fan_in, std::uint64_t weight_count,
@@ -67,23 +88,12 @@ Status check_int8_linear(const Checker& c, std::uint32_t out, std::uint64_t fan_
   if (fan_in > kMaxFanIn) {
     return c.fail(Status::kModelLimits, "fan-in above kMaxFanIn (int32 accumulator bound)");
   }
-  // |acc| <= fan_in * 127 * 255 + |bias| < 2^31.
-  const std::int64_t headroom = (static_cast<std::int64_t>(1) << 31) - 1 - static_cast<std::int64_t>(fan_in) * 127 * 255;
   for (std::uint32_t o = 0; o < out; ++o) {
-    const std::int64_t bias = b->Get(o);
-    if (bias > headroom || -bias > headroom) {
-      return c.fail(Status::kModelQuantisation, "int32 bias so large that the accumulator could overflow");
-    }
     if (multiplier->Get(o) < (1 << 30) || shift->Get(o) < 1u || shift->Get(o) > 62u) {
       return c.fail(Status::kModelQuantisation, "requantisation multiplier outside [2^30, 2^31) or shift outside [1, 62]");
     }
   }
-  for (flatbuffers::uoffset_t i = 0; i < w->size(); ++i) {
-    if (w->Get(i) == -128) {
-      return c.fail(Status::kModelQuantisation, "int8 weight -128 (symmetric weights are in [-127, 127])");
-    }
-  }
-  return Status::kOk;
+  return check_int8_accumulator(c, out, fan_in, w, b);
 }
 
 template <typename L>
@@ -187,6 +197,7 @@ Status check_network(const schema::Network* net, NumberType type, std::int32_t i
           if (p->in_features() > kMaxFanIn) {
             return c.fail(Status::kModelLimits, "fan-in above kMaxFanIn (int32 accumulator bound)");
           }
+          st = check_int8_accumulator(c, p->out_features(), p->in_features(), p->weights_i8(), p->bias_i32());
         } else {
           st = int8 ? check_int8_linear(c, p->out_features(), p->in_features(), weights, p->weights_i8(),
                                         p->bias_i32(), p->multiplier(), p->shift())
