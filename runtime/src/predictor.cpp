@@ -140,6 +140,10 @@ Status Predictor::estimate_state(const std::uint8_t* frame_t, const std::uint8_t
     return st;
   }
   s.pi_body = body_momentum_from_angular_velocity(s.omega_body, model_->inertia.J);
+  // A tiny dt or a large J can overflow pi = J omega.
+  if (!detmath::is_finite(s.pi_body.x) || !detmath::is_finite(s.pi_body.y) || !detmath::is_finite(s.pi_body.z)) {
+    return Status::kNotFinite;
+  }
   *state = s;
   return Status::kOk;
 }

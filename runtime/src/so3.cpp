@@ -191,7 +191,12 @@ Status body_angular_velocity(const Mat3& inertial_R_body_t, const Mat3& inertial
   if (!ok(st)) {
     return st;
   }
-  *omega_body = {rotation_vector.x / dt, rotation_vector.y / dt, rotation_vector.z / dt};
+  const Vec3 omega{rotation_vector.x / dt, rotation_vector.y / dt, rotation_vector.z / dt};
+  // theta / dt overflows for a tiny (e.g. subnormal) dt.
+  if (!detmath::is_finite(omega.x) || !detmath::is_finite(omega.y) || !detmath::is_finite(omega.z)) {
+    return Status::kNotFinite;
+  }
+  *omega_body = omega;
   return Status::kOk;
 }
 

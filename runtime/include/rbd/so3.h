@@ -54,7 +54,8 @@ Status so3_log(const Mat3& R, Vec3* rotation_vector) noexcept;
 // Body angular velocity from two orientations dt apart, assuming constant
 // Omega over the interval (R_{t+1} = R_t exp(dt hat(Omega))):
 //   omega_body = log(R_t^T R_{t+1}) / dt.
-// kNonPositiveTimeStep if dt <= 0 (or not finite), kNotFinite on NaN/Inf.
+// kNonPositiveTimeStep if dt <= 0 (or not finite), kNotFinite on NaN/Inf in
+// the input or the result (theta / dt overflows for a tiny dt).
 Status body_angular_velocity(const Mat3& inertial_R_body_t, const Mat3& inertial_R_body_t1, float dt,
                              Vec3* omega_body) noexcept;
 
