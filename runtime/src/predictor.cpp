@@ -18,7 +18,9 @@ std::uint8_t to_pixel(float v) noexcept {
 }
 
 std::int8_t quantize(float x, const schema::Quant* q) noexcept {
-  const std::int32_t v = detmath::round_to_int(x / q->scale()) + q->zero_point();
+  // In int64: round_to_int saturates at the int32 limits, and adding the
+  // zero point there must not overflow (a finite |x| / scale >= 2^31).
+  const std::int64_t v = static_cast<std::int64_t>(detmath::round_to_int(x / q->scale())) + q->zero_point();
   return static_cast<std::int8_t>(v < -128 ? -128 : (v > 127 ? 127 : v));
 }
 
