@@ -33,12 +33,21 @@ Status quat_normalize(const Quat& q, Quat* unit_q) noexcept {
       !detmath::is_finite(q.z)) {
     return Status::kNotFinite;
   }
-  const float n2 = ((q.w * q.w + q.x * q.x) + q.y * q.y) + q.z * q.z;
+  Quat s = q;
+  float n2 = ((s.w * s.w + s.x * s.x) + s.y * s.y) + s.z * s.z;
+  if (!detmath::is_finite(n2)) {
+    // |q|^2 overflows for a finite q with a component above ~1e19; 1/|q|
+    // would then be 0 and the "unit" quaternion zero. Scale by 2^-100 first
+    // (exact: a power of two; the largest component stays above 2^-40).
+    const float k = 0x1p-100f;
+    s = {s.w * k, s.x * k, s.y * k, s.z * k};
+    n2 = ((s.w * s.w + s.x * s.x) + s.y * s.y) + s.z * s.z;
+  }
   if (!(n2 >= kMinNormSquared)) {
     return Status::kZeroNorm;
   }
   const float inv = 1.0f / detmath::sqrt(n2);
-  *unit_q = {q.w * inv, q.x * inv, q.y * inv, q.z * inv};
+  *unit_q = {s.w * inv, s.x * inv, s.y * inv, s.z * inv};
   return Status::kOk;
 }
 
