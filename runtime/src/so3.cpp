@@ -103,13 +103,24 @@ Status s2s2_to_rotation(const float z[6], Mat3* inertial_R_body) noexcept {
   if (z == nullptr || inertial_R_body == nullptr) {
     return Status::kInvalidArgument;
   }
-  const Vec3 u{z[0], z[1], z[2]};
-  const Vec3 v{z[3], z[4], z[5]};
+  Vec3 u{z[0], z[1], z[2]};
+  Vec3 v{z[3], z[4], z[5]};
   if (!finite3(u) || !finite3(v)) {
     return Status::kNotFinite;
   }
-  const float uu = dot(u, u);
-  const float vv = dot(v, v);
+  float uu = dot(u, u);
+  float vv = dot(v, v);
+  // |u|^2 overflows for a finite u with a component above ~1e19, and
+  // 1/|u| = 0 would make e1 zero: only the directions matter, so scale
+  // such a vector by 2^-100 first (exact: a power of two).
+  if (!detmath::is_finite(uu)) {
+    u = scale(u, 0x1p-100f);
+    uu = dot(u, u);
+  }
+  if (!detmath::is_finite(vv)) {
+    v = scale(v, 0x1p-100f);
+    vv = dot(v, v);
+  }
   if (!(uu >= kMinNormSquared) || !(vv >= kMinNormSquared)) {
     return Status::kZeroNorm;
   }

@@ -69,6 +69,11 @@ inline void check_estimate(const rbd::EstimatedState& s) {
   RBD_FUZZ_CHECK(finite(s.inertial_q_body), "estimate_state kOk with a non-finite q");
   RBD_FUZZ_CHECK(finite(s.omega_body), "estimate_state kOk with a non-finite omega");
   RBD_FUZZ_CHECK(finite(s.pi_body), "estimate_state kOk with a non-finite pi");
+  if (!orthonormal(s.inertial_R_body, 1e-4)) {
+    const rbd::Mat3& R = s.inertial_R_body;
+    std::fprintf(stderr, "R = [%a %a %a; %a %a %a; %a %a %a]\n", R.m[0][0], R.m[0][1], R.m[0][2], R.m[1][0],
+                 R.m[1][1], R.m[1][2], R.m[2][0], R.m[2][1], R.m[2][2]);
+  }
   RBD_FUZZ_CHECK(orthonormal(s.inertial_R_body, 1e-4), "estimate_state kOk with R not orthonormal");
   RBD_FUZZ_CHECK(unit(s.inertial_q_body, 1e-4), "estimate_state kOk with |q| != 1");
   RBD_FUZZ_CHECK(s.inertial_q_body.w >= 0.0f, "estimate_state kOk with q.w < 0");
