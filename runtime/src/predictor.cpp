@@ -18,7 +18,9 @@ std::uint8_t to_pixel(float v) noexcept {
 }
 
 std::int8_t quantize(float x, const schema::Quant* q) noexcept {
-  const std::int32_t v = detmath::round_to_int(x / q->scale()) + q->zero_point();
+  // In int64: round_to_int saturates at the int32 limits, and adding the
+  // zero point there must not overflow (a finite |x| / scale >= 2^31).
+  const std::int64_t v = static_cast<std::int64_t>(detmath::round_to_int(x / q->scale())) + q->zero_point();
   return static_cast<std::int8_t>(v < -128 ? -128 : (v > 127 ? 127 : v));
 }
 
@@ -185,6 +187,10 @@ Status Predictor::estimate_state(const std::uint8_t* frame_t, const std::uint8_t
     return st;
   }
   s.pi_body = body_momentum_from_angular_velocity(s.omega_body, model_->inertia.J);
+  // A tiny dt or a large J can overflow pi = J omega.
+  if (!detmath::is_finite(s.pi_body.x) || !detmath::is_finite(s.pi_body.y) || !detmath::is_finite(s.pi_body.z)) {
+    return Status::kNotFinite;
+  }
   *state = s;
   return Status::kOk;
 }

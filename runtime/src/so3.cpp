@@ -33,12 +33,21 @@ Status quat_normalize(const Quat& q, Quat* unit_q) noexcept {
       !detmath::is_finite(q.z)) {
     return Status::kNotFinite;
   }
-  const float n2 = ((q.w * q.w + q.x * q.x) + q.y * q.y) + q.z * q.z;
+  Quat s = q;
+  float n2 = ((s.w * s.w + s.x * s.x) + s.y * s.y) + s.z * s.z;
+  if (!detmath::is_finite(n2)) {
+    // |q|^2 overflows for a finite q with a component above ~1e19; 1/|q|
+    // would then be 0 and the "unit" quaternion zero. Scale by 2^-100 first
+    // (exact: a power of two; the largest component stays above 2^-40).
+    const float k = 0x1p-100f;
+    s = {s.w * k, s.x * k, s.y * k, s.z * k};
+    n2 = ((s.w * s.w + s.x * s.x) + s.y * s.y) + s.z * s.z;
+  }
   if (!(n2 >= kMinNormSquared)) {
     return Status::kZeroNorm;
   }
   const float inv = 1.0f / detmath::sqrt(n2);
-  *unit_q = {q.w * inv, q.x * inv, q.y * inv, q.z * inv};
+  *unit_q = {s.w * inv, s.x * inv, s.y * inv, s.z * inv};
   return Status::kOk;
 }
 
@@ -94,13 +103,24 @@ Status s2s2_to_rotation(const float z[6], Mat3* inertial_R_body) noexcept {
   if (z == nullptr || inertial_R_body == nullptr) {
     return Status::kInvalidArgument;
   }
-  const Vec3 u{z[0], z[1], z[2]};
-  const Vec3 v{z[3], z[4], z[5]};
+  Vec3 u{z[0], z[1], z[2]};
+  Vec3 v{z[3], z[4], z[5]};
   if (!finite3(u) || !finite3(v)) {
     return Status::kNotFinite;
   }
-  const float uu = dot(u, u);
-  const float vv = dot(v, v);
+  float uu = dot(u, u);
+  float vv = dot(v, v);
+  // |u|^2 overflows for a finite u with a component above ~1e19, and
+  // 1/|u| = 0 would make e1 zero: only the directions matter, so scale
+  // such a vector by 2^-100 first (exact: a power of two).
+  if (!detmath::is_finite(uu)) {
+    u = scale(u, 0x1p-100f);
+    uu = dot(u, u);
+  }
+  if (!detmath::is_finite(vv)) {
+    v = scale(v, 0x1p-100f);
+    vv = dot(v, v);
+  }
   if (!(uu >= kMinNormSquared) || !(vv >= kMinNormSquared)) {
     return Status::kZeroNorm;
   }
@@ -191,7 +211,12 @@ Status body_angular_velocity(const Mat3& inertial_R_body_t, const Mat3& inertial
   if (!ok(st)) {
     return st;
   }
-  *omega_body = {rotation_vector.x / dt, rotation_vector.y / dt, rotation_vector.z / dt};
+  const Vec3 omega{rotation_vector.x / dt, rotation_vector.y / dt, rotation_vector.z / dt};
+  // theta / dt overflows for a tiny (e.g. subnormal) dt.
+  if (!detmath::is_finite(omega.x) || !detmath::is_finite(omega.y) || !detmath::is_finite(omega.z)) {
+    return Status::kNotFinite;
+  }
+  *omega_body = omega;
   return Status::kOk;
 }
 
