@@ -10,6 +10,7 @@ option(RBD_BUILD_TESTS "Build the unit tests (GoogleTest, Eigen reference)" ON)
 option(RBD_BUILD_HOST_TOOLS "Build the host command-line tools (CLI11)" ON)
 option(RBD_WITH_TORCH "Build the LibTorch parts (trainer, exporter, benchmarks)" OFF)
 option(RBD_FUZZ "Build the libFuzzer harnesses of the runtime (clang; tests/fuzz/README.md)" OFF)
+option(RBD_SANITIZE "Build everything with AddressSanitizer + UndefinedBehaviorSanitizer (docs/safety.md)" OFF)
 
 # Bare metal (toolchains/arm-none-eabi-*.cmake) has no operating system: it
 # builds the runtime, the firmware examples and their checks, nothing else.
@@ -29,6 +30,17 @@ if(RBD_FUZZ AND (RBD_BUILD_TESTS OR CMAKE_CROSSCOMPILING))
 endif()
 if(RBD_BUILD_FIRMWARE AND NOT RBD_BARE_METAL)
   message(FATAL_ERROR "rbd: RBD_BUILD_FIRMWARE needs a bare-metal toolchain (toolchains/arm-none-eabi-*.cmake)")
+endif()
+
+if(RBD_SANITIZE)
+  if(CMAKE_CROSSCOMPILING OR RBD_FUZZ)
+    message(FATAL_ERROR "rbd: RBD_SANITIZE is a host build (cmake --preset sanitize)")
+  endif()
+  # Every target, the runtime included; a sanitizer report aborts the test.
+  # vptr is off: the runtime has no RTTI by design.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize=vptr -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 set(CMAKE_CXX_STANDARD 17)

@@ -12,7 +12,9 @@ set -euo pipefail
 # One line per package, with why we need it.
 PACKAGES=(
   g++                 # host compiler (C++17)
-  clang-14            # second compiler for the bit-exactness checks
+  clang-14            # second compiler for the bit-exactness checks; libFuzzer (preset fuzz)
+  clang-tidy-14       # static analysis of the runtime (scripts/static-analysis.sh)
+  cppcheck            # static analysis of the runtime (scripts/static-analysis.sh)
   cmake               # build system (>= 3.20 for presets)
   ninja-build         # generator used by CMakePresets.json
   binutils            # nm, for the no-heap/no-exception symbol check

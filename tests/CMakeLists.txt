@@ -1,40 +1,43 @@
-# The flight library must reference no heap, exception or libm transcendental
-# symbol, on every target. The check runs on the real archive (with the
-# target's nm), and on a deliberately bad archive that it must reject (so a
-# broken check cannot pass silently).
-add_test(NAME runtime_symbols_no_heap_no_exceptions_no_libm
-  COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:rbd_runtime>
-          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
-add_library(rbd_symbol_check_bad STATIC EXCLUDE_FROM_ALL symbol_check/bad_symbols.cpp)
-add_test(NAME runtime_symbols_check_rejects_bad_library_build
-  COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target rbd_symbol_check_bad)
-set_tests_properties(runtime_symbols_check_rejects_bad_library_build PROPERTIES FIXTURES_SETUP bad_symbol_lib)
-add_test(NAME runtime_symbols_check_rejects_bad_library
-  COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:rbd_symbol_check_bad>
-          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
-set_tests_properties(runtime_symbols_check_rejects_bad_library PROPERTIES
-  WILL_FAIL TRUE FIXTURES_REQUIRED bad_symbol_lib)
-# The image mode (allow-list, used on firmware images) must reject it too.
-add_test(NAME runtime_symbols_image_check_rejects_bad_objects
-  COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DELF=$<TARGET_FILE:rbd_symbol_check_bad>
-          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
-set_tests_properties(runtime_symbols_image_check_rejects_bad_objects PROPERTIES
-  WILL_FAIL TRUE FIXTURES_REQUIRED bad_symbol_lib)
-# The bad archive is deleted after use, so no build tree keeps a library that
-# breaks the flight rules lying next to the real one.
-add_test(NAME runtime_symbols_check_bad_library_cleanup
-  COMMAND ${CMAKE_COMMAND} -E rm -f $<TARGET_FILE:rbd_symbol_check_bad>)
-set_tests_properties(runtime_symbols_check_bad_library_cleanup PROPERTIES FIXTURES_CLEANUP bad_symbol_lib)
-set_tests_properties(runtime_symbols_no_heap_no_exceptions_no_libm
-  runtime_symbols_check_rejects_bad_library_build runtime_symbols_check_rejects_bad_library
-  runtime_symbols_image_check_rejects_bad_objects runtime_symbols_check_bad_library_cleanup
-  PROPERTIES LABELS unit)
+# (Not in the sanitizer build: there the runtime is instrumented on purpose.)
+if(NOT RBD_SANITIZE)
+  # The flight library must reference no heap, exception or libm transcendental
+  # symbol, on every target. The check runs on the real archive (with the
+  # target's nm), and on a deliberately bad archive that it must reject (so a
+  # broken check cannot pass silently).
+  add_test(NAME runtime_symbols_no_heap_no_exceptions_no_libm
+    COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:rbd_runtime>
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
+  add_library(rbd_symbol_check_bad STATIC EXCLUDE_FROM_ALL symbol_check/bad_symbols.cpp)
+  add_test(NAME runtime_symbols_check_rejects_bad_library_build
+    COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target rbd_symbol_check_bad)
+  set_tests_properties(runtime_symbols_check_rejects_bad_library_build PROPERTIES FIXTURES_SETUP bad_symbol_lib)
+  add_test(NAME runtime_symbols_check_rejects_bad_library
+    COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:rbd_symbol_check_bad>
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
+  set_tests_properties(runtime_symbols_check_rejects_bad_library PROPERTIES
+    WILL_FAIL TRUE FIXTURES_REQUIRED bad_symbol_lib)
+  # The image mode (allow-list, used on firmware images) must reject it too.
+  add_test(NAME runtime_symbols_image_check_rejects_bad_objects
+    COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DELF=$<TARGET_FILE:rbd_symbol_check_bad>
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/check_runtime_symbols.cmake)
+  set_tests_properties(runtime_symbols_image_check_rejects_bad_objects PROPERTIES
+    WILL_FAIL TRUE FIXTURES_REQUIRED bad_symbol_lib)
+  # The bad archive is deleted after use, so no build tree keeps a library that
+  # breaks the flight rules lying next to the real one.
+  add_test(NAME runtime_symbols_check_bad_library_cleanup
+    COMMAND ${CMAKE_COMMAND} -E rm -f $<TARGET_FILE:rbd_symbol_check_bad>)
+  set_tests_properties(runtime_symbols_check_bad_library_cleanup PROPERTIES FIXTURES_CLEANUP bad_symbol_lib)
+  set_tests_properties(runtime_symbols_no_heap_no_exceptions_no_libm
+    runtime_symbols_check_rejects_bad_library_build runtime_symbols_check_rejects_bad_library
+    runtime_symbols_image_check_rejects_bad_objects runtime_symbols_check_bad_library_cleanup
+    PROPERTIES LABELS unit)
+endif()
 
 # Static analysis of runtime/ (clang-tidy-14 + cppcheck, label "static"), in
 # host builds with host tools only: the runtime-* and cross builds of the
 # bit-exactness matrix compile the same sources and would only repeat it.
 # Its compile database lives in this build tree, so parallel builds never share one.
-if(RBD_BUILD_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING)
+if(RBD_BUILD_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING AND NOT RBD_SANITIZE)
   find_program(RBD_CLANG_TIDY_14 clang-tidy-14)
   find_program(RBD_CPPCHECK cppcheck)
   find_program(RBD_CLANGXX_14 clang++-14)

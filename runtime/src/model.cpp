@@ -158,7 +158,6 @@ Status check_dense(const Checker& c, const schema::Dense* p, const LayerIo& io, 
     return c.fail(Status::kModelShapes, "dense feature counts do not match the tensors");
   }
   const std::uint64_t weights = static_cast<std::uint64_t>(p->in_features()) * p->out_features();
-  Status st = Status::kOk;
   if (io.float_output) {
     // Multiplier and shift are unused; weights, bias and the accumulator bound still apply.
     if (!has_length(p->weights_i8(), weights) || !has_length(p->bias_i32(), p->out_features())) {
@@ -167,12 +166,12 @@ Status check_dense(const Checker& c, const schema::Dense* p, const LayerIo& io, 
     if (p->in_features() > kMaxFanIn) {
       return c.fail(Status::kModelLimits, "fan-in above kMaxFanIn (int32 accumulator bound)");
     }
-    st = check_int8_accumulator(c, p->out_features(), p->in_features(), p->weights_i8(), p->bias_i32());
-  } else {
-    st = io.int8 ? check_int8_linear(c, p->out_features(), p->in_features(), weights, p->weights_i8(), p->bias_i32(),
-                                     p->multiplier(), p->shift())
-                 : check_float_linear(c, p->out_features(), weights, p);
   }
+  const Status st =
+      io.float_output ? check_int8_accumulator(c, p->out_features(), p->in_features(), p->weights_i8(), p->bias_i32())
+      : io.int8       ? check_int8_linear(c, p->out_features(), p->in_features(), weights, p->weights_i8(),
+                                          p->bias_i32(), p->multiplier(), p->shift())
+                      : check_float_linear(c, p->out_features(), weights, p);
   if (!ok(st)) {
     return st;
   }
