@@ -15,7 +15,18 @@ for m in f32 int8; do
     --frames tests/golden/frames/prism_frame0.rgb tests/golden/frames/prism_frame1.rgb --steps 99 --dump \
     > tests/golden/expected/prism.$m.dump
 done
+# The embedded-Linux flight loop on the shipped int8 prism model: three
+# ticks over the prism frames 0, 1, 0, 1 (as run_flight_test.cmake does).
+camera="$(mktemp -d)"
+trap 'rm -rf "$camera"' EXIT
+i=0
+for f in prism_frame0 prism_frame1 prism_frame0 prism_frame1; do
+  cp tests/golden/frames/$f.rgb "$camera/frame_0000$i.rgb"
+  i=$((i + 1))
+done
+build/host-release/bin/rbd-linux-flight models/prism.int8.rbdm "$camera" --predict 10 --no-wait \
+  > tests/golden/expected/linux_flight.jsonl
 # The firmware's check: the hash of the int8 model's 30-state dump.
 build/host-release/tests/golden_predict tests/golden/models/test.int8.rbdm tests/golden/frames/frame0.rgb \
   tests/golden/frames/frame1.rgb 30 --fnv > tests/golden/expected/test.int8.30.fnv
-echo "regenerated tests/golden/expected/*.dump and test.int8.30.fnv"
+echo "regenerated tests/golden/expected/*.dump, linux_flight.jsonl and test.int8.30.fnv"
