@@ -32,7 +32,7 @@ cmp -s "$work/p/images.npy" "$work/images.before" || fail "same seed gave differ
 # under the final name: kill it as soon as its staging directory appears.
 "$DATAGEN" --body cube --n 1500 --threads 2 --out "$work/killed" >/dev/null 2>&1 &
 pid=$!
-for _ in $(seq 1 600); do
+for _ in $(seq 1 3000); do  # up to 150 s: the sanitizer build simulates slowly
   compgen -G "$work/killed.partial-*" >/dev/null && break
   sleep 0.05
 done

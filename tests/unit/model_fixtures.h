@@ -152,7 +152,7 @@ struct AlignedModel {
   std::vector<std::uint32_t> words;
   std::size_t size = 0;
   explicit AlignedModel(const std::string& bytes) : words((bytes.size() + 3) / 4), size(bytes.size()) {
-    std::memcpy(words.data(), bytes.data(), bytes.size());
+    if (!bytes.empty()) std::memcpy(words.data(), bytes.data(), bytes.size());  // no memcpy from/to null
   }
   const std::uint8_t* data() const { return reinterpret_cast<const std::uint8_t*>(words.data()); }
   std::uint8_t* data() { return reinterpret_cast<std::uint8_t*>(words.data()); }
