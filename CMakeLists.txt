@@ -77,6 +77,16 @@ if(RBD_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 
+# Runtime vs LibTorch benchmarks (bench/), when Google Benchmark is installed.
+if(RBD_WITH_TORCH AND NOT RBD_SANITIZE)
+  find_package(benchmark QUIET)
+  if(benchmark_FOUND)
+    add_subdirectory(bench)
+  else()
+    message(STATUS "rbd: Google Benchmark not found (Debian: libbenchmark-dev): no rbd-bench")
+  endif()
+endif()
+
 if(RBD_FUZZ)
   enable_testing()
   add_subdirectory(tests/fuzz)

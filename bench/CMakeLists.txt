@@ -1,0 +1,37 @@
+# rbd-bench: the flight runtime against LibTorch float32 (batch 1, one
+# thread) on the same weights, with Google Benchmark. Not a test: run it with
+# `build/host-release/bin/rbd-bench` (bench/RESULTS-DRAFT.md).
+find_package(nlohmann_json 3 REQUIRED)
+
+# The runtime side, compiled as host code (it reads files and uses std::string).
+add_library(rbd_bench_runtime STATIC runtime_path.cpp)
+target_include_directories(rbd_bench_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(rbd_bench_runtime PUBLIC rbd::runtime)
+target_compile_options(rbd_bench_runtime PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra -Werror)
+
+# The int8 multiply-accumulate loop, with the flight runtime's flags; once as
+# they are, once without the auto-vectoriser (the scalar rate).
+add_library(rbd_bench_mac_runtime_flags OBJECT int8_mac.cpp)
+target_compile_definitions(rbd_bench_mac_runtime_flags PRIVATE RBD_BENCH_MAC_FN=rbd_bench_dot_i8_runtime_flags)
+target_compile_options(rbd_bench_mac_runtime_flags PRIVATE ${RBD_FLIGHT_COMPILE_OPTIONS})
+add_library(rbd_bench_mac_scalar OBJECT int8_mac.cpp)
+target_compile_definitions(rbd_bench_mac_scalar PRIVATE RBD_BENCH_MAC_FN=rbd_bench_dot_i8_scalar)
+target_compile_options(rbd_bench_mac_scalar PRIVATE ${RBD_FLIGHT_COMPILE_OPTIONS} -fno-tree-vectorize -fno-tree-slp-vectorize)
+
+# Peak resident memory of the runtime path alone: no LibTorch in this process.
+add_executable(rbd-bench-rss rss_main.cpp)
+target_link_libraries(rbd-bench-rss PRIVATE rbd_bench_runtime)
+target_compile_options(rbd-bench-rss PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra -Werror)
+
+add_executable(rbd-bench bench_main.cpp $<TARGET_OBJECTS:rbd_bench_mac_runtime_flags> $<TARGET_OBJECTS:rbd_bench_mac_scalar>)
+target_link_libraries(rbd-bench PRIVATE rbd_bench_runtime rbd::exporter_torch rbd::datagen benchmark::benchmark
+                                        nlohmann_json::nlohmann_json)
+target_compile_definitions(rbd-bench PRIVATE RBD_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_compile_options(rbd-bench PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra)
+add_dependencies(rbd-bench rbd-bench-rss)
+
+# Smoke test (label "bench", outside the default run): a very short pass of
+# every benchmark and the table.
+add_test(NAME bench_smoke
+  COMMAND rbd-bench --benchmark_min_time=0.001 --json ${CMAKE_CURRENT_BINARY_DIR}/bench_smoke.json)
+set_tests_properties(bench_smoke PROPERTIES LABELS bench TIMEOUT 600)
