@@ -18,17 +18,20 @@ add_library(rbd_bench_mac_scalar OBJECT int8_mac.cpp)
 target_compile_definitions(rbd_bench_mac_scalar PRIVATE RBD_BENCH_MAC_FN=rbd_bench_dot_i8_scalar)
 target_compile_options(rbd_bench_mac_scalar PRIVATE ${RBD_FLIGHT_COMPILE_OPTIONS} -fno-tree-vectorize -fno-tree-slp-vectorize)
 
-# Peak resident memory of the runtime path alone: no LibTorch in this process.
-add_executable(rbd-bench-rss rss_main.cpp)
-target_link_libraries(rbd-bench-rss PRIVATE rbd_bench_runtime)
-target_compile_options(rbd-bench-rss PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra -Werror)
+# The runtime alone, no LibTorch: peak resident memory of the runtime path,
+# and one operation under callgrind (rbd-bench itself cannot run under
+# valgrind: a library it loads stops valgrind in its initialiser).
+add_executable(rbd-bench-runtime runtime_main.cpp)
+target_link_libraries(rbd-bench-runtime PRIVATE rbd_bench_runtime)
+target_compile_definitions(rbd-bench-runtime PRIVATE RBD_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_compile_options(rbd-bench-runtime PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra -Werror)
 
 add_executable(rbd-bench bench_main.cpp $<TARGET_OBJECTS:rbd_bench_mac_runtime_flags> $<TARGET_OBJECTS:rbd_bench_mac_scalar>)
 target_link_libraries(rbd-bench PRIVATE rbd_bench_runtime rbd::exporter_torch rbd::datagen benchmark::benchmark
                                         nlohmann_json::nlohmann_json)
 target_compile_definitions(rbd-bench PRIVATE RBD_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_compile_options(rbd-bench PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra)
-add_dependencies(rbd-bench rbd-bench-rss)
+add_dependencies(rbd-bench rbd-bench-runtime)
 
 # Smoke test (label "bench", outside the default run): a very short pass of
 # every benchmark and the table.

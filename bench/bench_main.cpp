@@ -7,14 +7,15 @@
 // models/prism.{f32,int8}.rbdm are benchmarked in the runtime only.
 //
 //   rbd-bench [--json FILE] [Google Benchmark flags, e.g. --benchmark_repetitions=5]
-//   rbd-bench --callgrind-once encode-int8|rollout30 [--model FILE]
-//       one operation between CALLGRIND_START/STOP_INSTRUMENTATION, for
-//       valgrind --tool=callgrind --instr-atstart=no --collect-atstart=no
+//   rbd-bench --callgrind-once encode-int8|encode|rollout30 [--model FILE]
+//       executes rbd-bench-runtime with the same arguments: exactly one
+//       runtime operation between CALLGRIND_START/STOP_INSTRUMENTATION. Under
+//       valgrind run rbd-bench-runtime itself (runtime_main.cpp): rbd-bench
+//       loads a library whose initialiser valgrind cannot execute.
 #include <benchmark/benchmark.h>
 #include <sys/wait.h>
 #include <torch/torch.h>
 #include <unistd.h>
-#include <valgrind/callgrind.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -329,39 +330,6 @@ int libtorch_rss_child() {
   return 0;
 }
 
-int callgrind_once(const std::string& what, const std::string& model_path) {
-  RuntimeModel rt(rbd::bench::read_file(model_path));
-  if (!rt.error.empty()) {
-    std::fprintf(stderr, "%s: %s\n", model_path.c_str(), rt.error.c_str());
-    return 1;
-  }
-  const Frames fr = read_prism_frames();
-  rbd::EstimatedState s{};
-  if (rt.predictor.estimate_state(fr.f0.data(), fr.f1.data(), kImageBytes, &s) != rbd::Status::kOk) return 1;
-  rbd::Mat3 R{};
-  rbd::RigidBodyState out[kRolloutSteps];
-  rbd::Status st = rbd::Status::kOk;
-  if (what == "encode-int8" || what == "encode") {
-    CALLGRIND_START_INSTRUMENTATION;
-    CALLGRIND_TOGGLE_COLLECT;
-    st = rt.predictor.encode(fr.f0.data(), kImageBytes, &R);
-    CALLGRIND_TOGGLE_COLLECT;
-    CALLGRIND_STOP_INSTRUMENTATION;
-  } else if (what == "rollout30") {
-    CALLGRIND_START_INSTRUMENTATION;
-    CALLGRIND_TOGGLE_COLLECT;
-    st = rt.predictor.rollout(s.state(), kRolloutSteps, out, kRolloutSteps);
-    CALLGRIND_TOGGLE_COLLECT;
-    CALLGRIND_STOP_INSTRUMENTATION;
-  } else {
-    std::fprintf(stderr, "--callgrind-once: encode-int8 or rollout30\n");
-    return 2;
-  }
-  std::printf("%s on %s: %s, R[0][0] = %.9g, q(t+30).w = %.9g\n", what.c_str(), model_path.c_str(),
-              rbd::status_name(st), static_cast<double>(R.m[0][0]), static_cast<double>(out[kRolloutSteps - 1].inertial_q_body.w));
-  return st == rbd::Status::kOk ? 0 : 1;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -382,8 +350,12 @@ int main(int argc, char** argv) {
     }
   }
   try {
-    // Under valgrind: no re-execution (memory.h), which callgrind would not follow.
-    if (!callgrind.empty()) return callgrind_once(callgrind, model_path);
+    if (!callgrind.empty()) {
+      const std::string exe = self_dir() + "/rbd-bench-runtime";
+      execl(exe.c_str(), exe.c_str(), "--callgrind-once", callgrind.c_str(), "--model", model_path.c_str(),
+            static_cast<char*>(nullptr));
+      throw std::runtime_error(exe + ": cannot execute");
+    }
     rbd::host::retain_freed_memory(argv);  // as rbd-train/-eval/-export run LibTorch
     torch::set_num_threads(1);
     torch::set_num_interop_threads(1);
@@ -430,12 +402,12 @@ int main(int argc, char** argv) {
     const std::string m8 = write_temp(seeded.int8, t, "seeded.int8.rbdm");
     const std::string m32 = write_temp(seeded.f32, t, "seeded.f32.rbdm");
     std::map<std::string, std::string> rss_out;
-    rss_out["int8"] = run_child({bin + "/rbd-bench-rss", m8, fr0, fr1});
-    rss_out["f32"] = run_child({bin + "/rbd-bench-rss", m32, fr0, fr1});
+    rss_out["int8"] = run_child({bin + "/rbd-bench-runtime", "--peak-rss", m8, fr0, fr1});
+    rss_out["f32"] = run_child({bin + "/rbd-bench-runtime", "--peak-rss", m32, fr0, fr1});
     const std::string pf0 = kSource + "/tests/golden/frames/prism_frame0.rgb";
     const std::string pf1 = kSource + "/tests/golden/frames/prism_frame1.rgb";
-    rss_out["prism-int8"] = run_child({bin + "/rbd-bench-rss", kSource + "/models/prism.int8.rbdm", pf0, pf1});
-    rss_out["prism-f32"] = run_child({bin + "/rbd-bench-rss", kSource + "/models/prism.f32.rbdm", pf0, pf1});
+    rss_out["prism-int8"] = run_child({bin + "/rbd-bench-runtime", "--peak-rss", kSource + "/models/prism.int8.rbdm", pf0, pf1});
+    rss_out["prism-f32"] = run_child({bin + "/rbd-bench-runtime", "--peak-rss", kSource + "/models/prism.f32.rbdm", pf0, pf1});
     const std::string torch_out = run_child({bin + "/rbd-bench", "--peak-rss-libtorch"});
     for (const char* f : {"f0.rgb", "f1.rgb", "seeded.int8.rbdm", "seeded.f32.rbdm"}) std::remove((t + "/" + f).c_str());
     rmdir(tmp);
