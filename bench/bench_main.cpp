@@ -208,6 +208,20 @@ void register_libtorch(Seeded& s) {
       benchmark::DoNotOptimize(img.data_ptr<float>());
     }
   });
+  // The trainer's so3 predict from two encoded frames: log map, Pi = J omega,
+  // RK4 30 steps, quaternions -> rotation matrices (the runtime's rollout30
+  // row; its log map is part of estimate_state and costs well under 1 us).
+  const torch::Tensor R1 = [&] {
+    torch::NoGradGuard no_grad;
+    return m->encode(x1);
+  }();
+  register_bench("libtorch/f32/rollout30", [m, R, R1](benchmark::State& st) {
+    torch::NoGradGuard no_grad;
+    for (auto _ : st) {
+      const rbd::trainer::LatentRollout out = m->predict(R, R1, kRolloutSteps);
+      benchmark::DoNotOptimize(out.inertial_R_body.data_ptr<float>());
+    }
+  });
   register_bench("libtorch/f32/full", [m, x0, x1](benchmark::State& st) {
     torch::NoGradGuard no_grad;
     for (auto _ : st) {
