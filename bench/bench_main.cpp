@@ -509,11 +509,14 @@ int main(int argc, char** argv) {
       j["runtime"][c->label] = e;
     }
     {
-      torch::NoGradGuard no_grad;
       const double torch_enc_rate =
           static_cast<double>(cases[1]->rt->model.encoder.macs) / (med("libtorch/f32/encode") * 1e-9);
-      std::printf("libtorch    encoder %7.1f MMAC/s (same MACs as f32)\n", torch_enc_rate / 1e6);
+      const double torch_dec_rate =
+          static_cast<double>(cases[1]->rt->model.decoder.macs) / (med("libtorch/f32/decode") * 1e-9);
+      std::printf("libtorch    encoder %7.1f MMAC/s   decoder %7.1f MMAC/s (the same MAC counts)\n",
+                  torch_enc_rate / 1e6, torch_dec_rate / 1e6);
       j["libtorch"]["encoder_mac_per_s"] = torch_enc_rate;
+      j["libtorch"]["decoder_mac_per_s"] = torch_dec_rate;
       j["libtorch"]["peak_rss_kb"] = field(torch_out, "vmhwm_kb");
     }
     std::printf("int8 dot product, %u elements: scalar %.0f MMAC/s, runtime flags %.0f MMAC/s\n", kMacLength,
