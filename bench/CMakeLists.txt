@@ -1,6 +1,6 @@
 # rbd-bench: the flight runtime against LibTorch float32 (batch 1, one
 # thread) on the same weights, with Google Benchmark. Not a test: run it with
-# `build/host-release/bin/rbd-bench` (bench/RESULTS-DRAFT.md).
+# `build/host-release/bin/rbd-bench` (docs/performance.md).
 find_package(nlohmann_json 3 REQUIRED)
 
 # The runtime side, compiled as host code (it reads files and uses std::string).
