@@ -3,11 +3,12 @@
 # `build/host-release/bin/rbd-bench` (docs/performance.md).
 find_package(nlohmann_json 3 REQUIRED)
 
-# The runtime side, compiled as host code (it reads files and uses std::string).
-add_library(rbd_bench_runtime STATIC runtime_path.cpp)
-target_include_directories(rbd_bench_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(rbd_bench_runtime PUBLIC rbd::runtime)
-target_compile_options(rbd_bench_runtime PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra -Werror)
+# Host code that drives the runtime (it reads files and uses std::string):
+# not flight code, so not named like the runtime library.
+add_library(rbd_bench_path STATIC runtime_path.cpp)
+target_include_directories(rbd_bench_path PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(rbd_bench_path PUBLIC rbd::runtime)
+target_compile_options(rbd_bench_path PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra -Werror)
 
 # The int8 multiply-accumulate loop, with the flight runtime's flags; once as
 # they are, once without the auto-vectoriser (the scalar rate).
@@ -22,12 +23,12 @@ target_compile_options(rbd_bench_mac_scalar PRIVATE ${RBD_FLIGHT_COMPILE_OPTIONS
 # and one operation under callgrind (rbd-bench itself cannot run under
 # valgrind: a library it loads stops valgrind in its initialiser).
 add_executable(rbd-bench-runtime runtime_main.cpp)
-target_link_libraries(rbd-bench-runtime PRIVATE rbd_bench_runtime)
+target_link_libraries(rbd-bench-runtime PRIVATE rbd_bench_path)
 target_compile_definitions(rbd-bench-runtime PRIVATE RBD_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_compile_options(rbd-bench-runtime PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra -Werror)
 
 add_executable(rbd-bench bench_main.cpp $<TARGET_OBJECTS:rbd_bench_mac_runtime_flags> $<TARGET_OBJECTS:rbd_bench_mac_scalar>)
-target_link_libraries(rbd-bench PRIVATE rbd_bench_runtime rbd::exporter_torch rbd::datagen benchmark::benchmark
+target_link_libraries(rbd-bench PRIVATE rbd_bench_path rbd::exporter_torch rbd::datagen benchmark::benchmark
                                         nlohmann_json::nlohmann_json)
 target_compile_definitions(rbd-bench PRIVATE RBD_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_compile_options(rbd-bench PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra)
