@@ -15,6 +15,11 @@ target_include_directories(rbd-predict PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(rbd-predict PRIVATE rbd::runtime rbd::host_common CLI11::CLI11 nlohmann_json::nlohmann_json
                       ${OpenCV_LIBS})
 
-foreach(tool rbd-rollout rbd-inspect rbd-predict)
+add_executable(rbd-score score_main.cpp)
+target_include_directories(rbd-score PRIVATE ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(rbd-score PRIVATE rbd::runtime rbd::host_common CLI11::CLI11 nlohmann_json::nlohmann_json
+                      ${OpenCV_LIBS})
+
+foreach(tool rbd-rollout rbd-inspect rbd-predict rbd-score)
   target_compile_options(${tool} PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra -Werror)
 endforeach()

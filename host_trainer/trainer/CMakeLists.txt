@@ -1,6 +1,6 @@
 # The LibTorch trainer: models, losses, training loop, evaluation.
 # LibTorch code lives in four translation units (so3_torch, models, train,
-# eval); the public headers train.h / eval.h / dataset.h / alignment.h are
+# eval); the public headers train.h / eval.h / dataset.h are
 # torch-free, so the command-line front ends and most tests compile fast.
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(nlohmann_json 3 REQUIRED)
@@ -9,7 +9,6 @@ find_package(CLI11 CONFIG REQUIRED)
 
 add_library(rbd_trainer STATIC
   dataset.cpp
-  alignment.cpp
   figures.cpp
   so3_torch.cpp
   models.cpp

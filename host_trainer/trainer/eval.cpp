@@ -22,6 +22,11 @@ namespace rbd::trainer {
 namespace fs = std::filesystem;
 using nlohmann::json;
 using torch::Tensor;
+using rbd::host::align_attitudes;
+using rbd::host::aligned_angle_errors;
+using rbd::host::AttitudeAlignment;
+using rbd::host::normalized_principal_moments;
+using rbd::host::quat_to_matrix_d;
 
 namespace {
 

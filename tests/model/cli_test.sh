@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# rbd-inspect and rbd-predict as users run them, on the synthetic test models:
+# rbd-inspect, rbd-predict and rbd-score as users run them, on the synthetic test models:
 #   cli_test.sh BIN_DIR TESTS_BIN_DIR SCHEMA
 set -u
 BIN="$1"; TBIN="$2"; SCHEMA="$3"
@@ -40,4 +40,32 @@ out=$("$BIN/rbd-predict" --model "$work/test.f32.rbdm" --dataset "$work/ds" --tr
 echo "$out" | grep -q "pixel MSE" || fail "no pixel MSE: $out"
 out=$("$BIN/rbd-predict" --model "$work/test.f32.rbdm" --dataset "$work/ds" --traj 5 2>&1); rc=$?
 [ $rc -eq 1 ] && echo "$out" | grep -q "outside" || fail "bad --traj: rc=$rc: $out"
-echo "inspect/predict CLI checks passed"
+
+# rbd-score: its pixel MSE is the mean over trajectories of what rbd-predict
+# reports for each, over the same frames 2 .. horizon + 1.
+for t in 0 1; do
+  "$BIN/rbd-predict" --model "$work/test.int8.rbdm" --dataset "$work/ds" --traj $t --steps 8 --out "$work/p$t" >/dev/null \
+    || fail "predict traj $t"
+done
+mse_of() { sed -n 's/.*"pixel_mse_x1e3": \([-0-9.eE+]*\).*/\1/p' "$1"; }
+m0=$(mse_of "$work/p0/summary.json"); m1=$(mse_of "$work/p1/summary.json")
+"$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 8 --json "$work/score.json" \
+  --strip "$work/strip/s.png" --strip-traj 1 >/dev/null || fail "score"
+[ -s "$work/strip/s.png" ] || fail "score --strip wrote nothing"
+mean=$(tr -d ' \n' < "$work/score.json" | sed -n 's/.*"pixel_mse_x1e3":{"mean":\([-0-9.eE+]*\).*/\1/p')
+awk -v a="$m0" -v b="$m1" -v m="$mean" 'BEGIN { d = (a + b) / 2 - m; exit !(m > 0 && d < 1e-9 * m && d > -1e-9 * m) }' \
+  || fail "score mean $mean is not the mean of predict's $m0 and $m1"
+grep -q '"predicted_mean"' "$work/score.json" || fail "score --json has no attitude error"
+# A split file picks the trajectories: {"test": [1]} scores trajectory 1 alone.
+echo '{"test": [1]}' > "$work/split.json"
+"$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 8 --split-file "$work/split.json" \
+  --json "$work/score1.json" >/dev/null || fail "score --split-file"
+mean1=$(tr -d ' \n' < "$work/score1.json" | sed -n 's/.*"pixel_mse_x1e3":{"mean":\([-0-9.eE+]*\).*/\1/p')
+awk -v b="$m1" -v m="$mean1" 'BEGIN { d = b - m; exit !(d < 1e-9 * m && d > -1e-9 * m) }' \
+  || fail "score of split [1] is $mean1, predict says $m1"
+out=$("$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 30 2>&1); rc=$?
+[ $rc -eq 1 ] && echo "$out" | grep -q "needs 32" || fail "too long a horizon: rc=$rc: $out"
+echo '{"test": [7]}' > "$work/bad_split.json"
+out=$("$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 8 --split-file "$work/bad_split.json" 2>&1); rc=$?
+[ $rc -eq 1 ] && echo "$out" | grep -q "outside" || fail "split outside the dataset: rc=$rc: $out"
+echo "inspect/predict/score CLI checks passed"

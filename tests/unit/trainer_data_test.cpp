@@ -158,11 +158,11 @@ TEST(Alignment, RecoversFixedFrameChanges) {
     truth.push_back(rbd_test::random_quaternion(rng).toRotationMatrix());
     latent.push_back(A * truth.back() * C.transpose());
   }
-  const tr::AttitudeAlignment al = tr::align_attitudes(latent, truth);
+  const rbd::host::AttitudeAlignment al = rbd::host::align_attitudes(latent, truth);
   EXPECT_LT(al.max_rad, 1e-6);
   // Perturbed latents: the error is the perturbation.
   latent[0] = latent[0] * Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitX()).toRotationMatrix();
-  const tr::AttitudeAlignment al2 = tr::align_attitudes(latent, truth);
+  const rbd::host::AttitudeAlignment al2 = rbd::host::align_attitudes(latent, truth);
   EXPECT_NEAR(al2.angle_error_rad[0], 0.1, 2e-3);
   EXPECT_NEAR(al2.max_rad, 0.1, 2e-3);
 }
@@ -171,8 +171,8 @@ TEST(Alignment, PrincipalMomentsIgnoreScaleAndFrame) {
   std::mt19937_64 rng(4);
   const Eigen::Matrix3d C = rbd_test::random_quaternion(rng).toRotationMatrix();
   const Eigen::Matrix3d J = Eigen::Vector3d(1.0, 3.0, 2.0).asDiagonal();
-  const auto a = tr::normalized_principal_moments(J);
-  const auto b = tr::normalized_principal_moments(0.37 * C.transpose() * J * C);
+  const auto a = rbd::host::normalized_principal_moments(J);
+  const auto b = rbd::host::normalized_principal_moments(0.37 * C.transpose() * J * C);
   EXPECT_NEAR(a[0], 1.0 / 3.0, 1e-12);
   EXPECT_NEAR(a[1], 2.0 / 3.0, 1e-12);
   EXPECT_EQ(a[2], 1.0);

@@ -8,7 +8,7 @@
 #include <limits>
 #include <stdexcept>
 
-namespace rbd::trainer {
+namespace rbd::host {
 namespace {
 
 // argmax over Q in SO(3) of tr(Q^T M) = U diag(1, 1, det(U V^T)) V^T.
@@ -106,4 +106,4 @@ AttitudeAlignment align_attitudes(const std::vector<Eigen::Matrix3d>& latent,
   return best;
 }
 
-}  // namespace rbd::trainer
+}  // namespace rbd::host

@@ -9,7 +9,7 @@
 #include <array>
 #include <vector>
 
-namespace rbd::trainer {
+namespace rbd::host {
 
 // Eigenvalues of the symmetric part of J, ascending, divided by the largest.
 // Invariant under J -> s C^T J C, so a learned J compares with the true one
@@ -38,4 +38,4 @@ std::vector<double> aligned_angle_errors(const AttitudeAlignment& alignment, con
 // R(q) for a unit quaternion [w, x, y, z] (docs/numerics.md), in double.
 Eigen::Matrix3d quat_to_matrix_d(const double q[4]);
 
-}  // namespace rbd::trainer
+}  // namespace rbd::host

@@ -1,0 +1,232 @@
+// rbd-score: score a model in the flight runtime on the trajectories of a
+// dataset, the way `./rbd demo` does: from frames 0 and 1 of each
+// trajectory, predict frames 2 .. horizon + 1 and compare them with the
+// rendered truth (pixel MSE), and the predicted attitudes with the true
+// ones after aligning the latent frames (docs/evaluation.md).
+#include <CLI/CLI.hpp>
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "alignment.h"
+#include "atomic_output.h"
+#include "frame_io.h"
+#include "model_file.h"
+#include "npy.h"
+#include "rbd/predictor.h"
+#include "rbd/so3.h"
+
+namespace {
+
+using rbd::tools::Image;
+
+constexpr double kRadToDeg = 57.29577951308232;
+
+Eigen::Matrix3d to_eigen(const rbd::Mat3& R) {
+  Eigen::Matrix3d out;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) out(r, c) = static_cast<double>(R.m[r][c]);
+  return out;
+}
+
+struct MeanStd {
+  double mean = 0.0, std = 0.0;
+};
+
+MeanStd mean_std(const std::vector<double>& v) {  // population std, as rbd-eval
+  MeanStd r;
+  if (v.empty()) return r;
+  for (double x : v) r.mean += x;
+  r.mean /= static_cast<double>(v.size());
+  for (double x : v) r.std += (x - r.mean) * (x - r.mean);
+  r.std = std::sqrt(r.std / static_cast<double>(v.size()));
+  return r;
+}
+
+void fail_on(rbd::Status st, const char* what) {
+  if (!rbd::ok(st)) {
+    throw std::runtime_error(std::string(what) + " returned " + rbd::status_name(st));
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "Score a model in the flight runtime on a dataset: for each trajectory, frames 0 and 1 -> state ->\n"
+      "frames 2 .. horizon+1 predicted autoregressively (RK4 with the model's J, then the decoder).\n"
+      "Prints the pixel MSE x1e3 (mean over the predicted frames, then mean +- std over trajectories)\n"
+      "and the attitude error of the predicted attitudes after aligning the latent frame to the true\n"
+      "one (fixed rotations fitted to the encoded frames 0 and 1 of all scored trajectories)."};
+  std::string model_path, dataset, json_path, strip_path, row_label, split_file, split_name = "test";
+  std::int64_t trajectories = 0, strip_traj = 0;
+  std::uint32_t horizon = 30;
+  app.add_option("--model", model_path, "model file (.rbdm)")->required();
+  app.add_option("--dataset", dataset, "dataset directory (images.npy, quat.npy)")->required();
+  app.add_option("--split-file", split_file, "score the trajectories of a split: a run's split.json (rbd-train)");
+  app.add_option("--split", split_name, "with --split-file: train | val | test")
+      ->check(CLI::IsMember({"train", "val", "test"}))
+      ->capture_default_str();
+  app.add_option("--trajectories", trajectories, "score the first N trajectories (of the split) (0: all)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--horizon", horizon, "predicted frames scored per trajectory")
+      ->check(CLI::Range(1u, 10000u))
+      ->capture_default_str();
+  app.add_option("--strip", strip_path, "write a PNG strip (truth over prediction) of one trajectory");
+  app.add_option("--strip-traj", strip_traj, "which scored trajectory --strip shows (0: the first)")
+      ->capture_default_str();
+  app.add_option("--json", json_path, "also write the scores to this file");
+  app.add_option("--row", row_label, "print one table row, labelled LABEL, instead of the report");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    const rbd::tools::ModelFile f(model_path);
+    if (f.status != rbd::Status::kOk) {
+      std::fprintf(stderr, "rbd-score: %s: invalid model: %s\n", model_path.c_str(), f.describe_failure().c_str());
+      return 1;
+    }
+    const rbd::Model& m = f.model;
+    if (!m.has_decoder) {
+      throw std::runtime_error(model_path + ": the model has no decoder, so its predictions cannot be scored as images");
+    }
+    const std::size_t image_bytes = static_cast<std::size_t>(m.image_height) * m.image_width * m.image_channels;
+    const rbd::host::NpyFile images(dataset + "/images.npy");
+    images.require_shape({-1, -1, m.image_height, m.image_width, m.image_channels});
+    const std::int64_t n = images.shape()[0];
+    const std::int64_t frames = images.shape()[1];
+    const rbd::host::NpyFile quats(dataset + "/quat.npy");
+    quats.require_shape({n, frames, 4});
+    if (frames < static_cast<std::int64_t>(horizon) + 2) {
+      throw std::runtime_error(dataset + ": trajectories have " + std::to_string(frames) + " frames; --horizon " +
+                               std::to_string(horizon) + " needs " + std::to_string(horizon + 2));
+    }
+    std::vector<std::int64_t> scored;  // trajectory indices, in order
+    if (split_file.empty()) {
+      for (std::int64_t k = 0; k < n; ++k) scored.push_back(k);
+    } else {
+      std::ifstream in(split_file);
+      if (!in) throw std::runtime_error(split_file + ": cannot open");
+      const nlohmann::json split = nlohmann::json::parse(in);
+      if (!split.contains(split_name)) throw std::runtime_error(split_file + ": no split '" + split_name + "'");
+      for (const auto& v : split.at(split_name)) {
+        const std::int64_t k = v.get<std::int64_t>();
+        if (k < 0 || k >= n) {
+          throw std::runtime_error(split_file + ": trajectory " + std::to_string(k) + " outside " + dataset +
+                                   " (" + std::to_string(n) + " trajectories): is it the run's dataset?");
+        }
+        scored.push_back(k);
+      }
+    }
+    if (trajectories > static_cast<std::int64_t>(scored.size())) {
+      throw std::runtime_error("--trajectories " + std::to_string(trajectories) + ": only " +
+                               std::to_string(scored.size()) + " to score");
+    }
+    if (trajectories > 0) scored.resize(static_cast<std::size_t>(trajectories));
+    if (scored.empty()) throw std::runtime_error("no trajectories to score");
+    const std::int64_t count = static_cast<std::int64_t>(scored.size());
+    if (!strip_path.empty() && (strip_traj < 0 || strip_traj >= count)) {
+      throw std::runtime_error("--strip-traj " + std::to_string(strip_traj) + " outside the scored trajectories [0, " +
+                               std::to_string(count) + ")");
+    }
+
+    std::vector<std::uint32_t> arena(rbd::required_arena_bytes(m) / 4 + 1);
+    rbd::Predictor predictor;
+    fail_on(predictor.init(m, arena.data(), arena.size() * 4), "init");
+
+    auto frame = [&](std::int64_t k, std::int64_t t) {
+      return images.as_uint8() + (k * frames + t) * static_cast<std::int64_t>(image_bytes);
+    };
+    auto true_R = [&](std::int64_t k, std::int64_t t) {
+      return rbd::host::quat_to_matrix_d(quats.as_float64() + (k * frames + t) * 4);
+    };
+
+    std::vector<double> mse_per_traj;
+    std::vector<double> mse_per_step(horizon, 0.0);
+    std::vector<Eigen::Matrix3d> encoded, encoded_truth, predicted, predicted_truth;
+    std::vector<rbd::RigidBodyState> future(horizon + 1);
+    Image decoded(image_bytes);
+    for (std::int64_t i = 0; i < count; ++i) {
+      const std::int64_t k = scored[static_cast<std::size_t>(i)];
+      rbd::EstimatedState s{};
+      fail_on(predictor.estimate_state(frame(k, 0), frame(k, 1), image_bytes, &s), "estimate_state");
+      rbd::Mat3 R1{};
+      fail_on(predictor.encode(frame(k, 1), image_bytes, &R1), "encode");
+      encoded.push_back(to_eigen(s.inertial_R_body));
+      encoded_truth.push_back(true_R(k, 0));
+      encoded.push_back(to_eigen(R1));
+      encoded_truth.push_back(true_R(k, 1));
+      // future[j] is the state at frame j + 1; frames 2 .. horizon + 1 are scored.
+      fail_on(predictor.rollout(s.state(), horizon + 1, future.data(), horizon + 1), "rollout");
+      std::vector<Image> strip_truth, strip_pred;
+      double sum = 0.0;
+      for (std::uint32_t j = 1; j <= horizon; ++j) {
+        const rbd::Mat3 R = rbd::quat_to_matrix(future[j].inertial_q_body);
+        fail_on(predictor.decode(R, decoded.data(), decoded.size()), "decode");
+        const std::uint8_t* truth = frame(k, j + 1);
+        const double e = rbd::tools::pixel_mse(Image(truth, truth + image_bytes), decoded);
+        sum += e;
+        mse_per_step[j - 1] += e;
+        predicted.push_back(to_eigen(R));
+        predicted_truth.push_back(true_R(k, j + 1));
+        if (!strip_path.empty() && i == strip_traj) {
+          strip_truth.emplace_back(truth, truth + image_bytes);
+          strip_pred.push_back(decoded);
+        }
+      }
+      mse_per_traj.push_back(1e3 * sum / horizon);
+      if (!strip_truth.empty()) {
+        const std::filesystem::path parent = std::filesystem::path(strip_path).parent_path();
+        if (!parent.empty()) std::filesystem::create_directories(parent);
+        rbd::tools::write_strip(strip_path, strip_truth, strip_pred, static_cast<int>(m.image_height),
+                                static_cast<int>(m.image_width));
+      }
+    }
+    const rbd::host::AttitudeAlignment alignment = rbd::host::align_attitudes(encoded, encoded_truth);
+    const std::vector<double> pred_err = rbd::host::aligned_angle_errors(alignment, predicted, predicted_truth);
+    std::vector<double> last_err;
+    for (std::size_t i = horizon - 1; i < pred_err.size(); i += horizon) last_err.push_back(pred_err[i] * kRadToDeg);
+    std::vector<double> pred_err_deg;
+    for (double e : pred_err) pred_err_deg.push_back(e * kRadToDeg);
+    const MeanStd mse = mean_std(mse_per_traj);
+    const MeanStd att = mean_std(pred_err_deg);
+    const MeanStd att_last = mean_std(last_err);
+
+    nlohmann::json j;
+    j["model"] = model_path;
+    j["dataset"] = dataset;
+    j["trajectories"] = count;
+    if (!split_file.empty()) j["split"] = {{"file", split_file}, {"name", split_name}};
+    j["horizon"] = horizon;
+    j["pixel_mse_x1e3"] = {{"mean", mse.mean}, {"std", mse.std}};
+    std::vector<double> per_step;
+    for (double e : mse_per_step) per_step.push_back(1e3 * e / static_cast<double>(count));
+    j["pixel_mse_x1e3_per_step"] = per_step;
+    j["attitude_error_deg"] = {{"encoder_mean", alignment.mean_rad * kRadToDeg},
+                               {"predicted_mean", att.mean},
+                               {"predicted_std", att.std},
+                               {"predicted_last_step_mean", att_last.mean},
+                               {"alignment", "latent ~ A truth C^T, least squares over the encoded frames 0 and 1"}};
+    if (!json_path.empty()) rbd::host::write_file_atomic(json_path, j.dump(2) + "\n");
+    if (!row_label.empty()) {
+      std::printf("%-34s %8.2f +- %-6.2f %10.1f %10.1f %10.1f\n", row_label.c_str(), mse.mean, mse.std,
+                  alignment.mean_rad * kRadToDeg, att.mean, att_last.mean);
+    } else {
+      std::printf("%s on %s: %lld trajectories, frames 2..%u\n", model_path.c_str(), dataset.c_str(),
+                  static_cast<long long>(count), horizon + 1);
+      std::printf("  pixel MSE x1e3          %.3f +- %.3f\n", mse.mean, mse.std);
+      std::printf("  attitude error (deg)    encoder %.2f, predicted mean %.2f, at frame %u %.2f\n",
+                  alignment.mean_rad * kRadToDeg, att.mean, horizon + 1, att_last.mean);
+      if (!strip_path.empty()) std::printf("  strip                   %s\n", strip_path.c_str());
+    }
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "rbd-score: %s\n", e.what());
+    return 1;
+  }
+}
