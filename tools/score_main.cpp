@@ -63,7 +63,8 @@ int main(int argc, char** argv) {
       "frames 2 .. horizon+1 predicted autoregressively (RK4 with the model's J, then the decoder).\n"
       "Prints the pixel MSE x1e3 (mean over the predicted frames, then mean +- std over trajectories)\n"
       "and the attitude error of the predicted attitudes after aligning the latent frame to the true\n"
-      "one (fixed rotations fitted to the encoded frames 0 and 1 of all scored trajectories)."};
+      "one (fixed rotations fitted to the encoded frames 0 and 1 of all scored trajectories). For scale,\n"
+      "it also scores the naive prediction that holds frame 1 still."};
   std::string model_path, dataset, json_path, strip_path, row_label, split_file, split_name = "test";
   std::int64_t trajectories = 0, strip_traj = 0;
   std::uint32_t horizon = 30;
@@ -146,7 +147,7 @@ int main(int argc, char** argv) {
       return rbd::host::quat_to_matrix_d(quats.as_float64() + (k * frames + t) * 4);
     };
 
-    std::vector<double> mse_per_traj;
+    std::vector<double> mse_per_traj, hold_per_traj;
     std::vector<double> mse_per_step(horizon, 0.0);
     std::vector<Eigen::Matrix3d> encoded, encoded_truth, predicted, predicted_truth;
     std::vector<rbd::RigidBodyState> future(horizon + 1);
@@ -164,13 +165,15 @@ int main(int argc, char** argv) {
       // future[j] is the state at frame j + 1; frames 2 .. horizon + 1 are scored.
       fail_on(predictor.rollout(s.state(), horizon + 1, future.data(), horizon + 1), "rollout");
       std::vector<Image> strip_truth, strip_pred;
-      double sum = 0.0;
+      double sum = 0.0, hold = 0.0;
+      const Image given(frame(k, 1), frame(k, 1) + image_bytes);
       for (std::uint32_t j = 1; j <= horizon; ++j) {
         const rbd::Mat3 R = rbd::quat_to_matrix(future[j].inertial_q_body);
         fail_on(predictor.decode(R, decoded.data(), decoded.size()), "decode");
         const std::uint8_t* truth = frame(k, j + 1);
         const double e = rbd::tools::pixel_mse(Image(truth, truth + image_bytes), decoded);
         sum += e;
+        hold += rbd::tools::pixel_mse(Image(truth, truth + image_bytes), given);
         mse_per_step[j - 1] += e;
         predicted.push_back(to_eigen(R));
         predicted_truth.push_back(true_R(k, j + 1));
@@ -180,6 +183,7 @@ int main(int argc, char** argv) {
         }
       }
       mse_per_traj.push_back(1e3 * sum / horizon);
+      hold_per_traj.push_back(1e3 * hold / horizon);
       if (!strip_truth.empty()) {
         const std::filesystem::path parent = std::filesystem::path(strip_path).parent_path();
         if (!parent.empty()) std::filesystem::create_directories(parent);
@@ -195,6 +199,7 @@ int main(int argc, char** argv) {
     for (double e : pred_err) pred_err_deg.push_back(e * kRadToDeg);
     const MeanStd mse = mean_std(mse_per_traj);
     const MeanStd att = mean_std(pred_err_deg);
+    const MeanStd hold = mean_std(hold_per_traj);
     const MeanStd att_last = mean_std(last_err);
 
     nlohmann::json j;
@@ -204,6 +209,7 @@ int main(int argc, char** argv) {
     if (!split_file.empty()) j["split"] = {{"file", split_file}, {"name", split_name}};
     j["horizon"] = horizon;
     j["pixel_mse_x1e3"] = {{"mean", mse.mean}, {"std", mse.std}};
+    j["hold_frame_1_pixel_mse_x1e3"] = {{"mean", hold.mean}, {"std", hold.std}};
     std::vector<double> per_step;
     for (double e : mse_per_step) per_step.push_back(1e3 * e / static_cast<double>(count));
     j["pixel_mse_x1e3_per_step"] = per_step;
@@ -214,12 +220,12 @@ int main(int argc, char** argv) {
                                {"alignment", "latent ~ A truth C^T, least squares over the encoded frames 0 and 1"}};
     if (!json_path.empty()) rbd::host::write_file_atomic(json_path, j.dump(2) + "\n");
     if (!row_label.empty()) {
-      std::printf("%-34s %8.2f +- %-6.2f %10.1f %10.1f %10.1f\n", row_label.c_str(), mse.mean, mse.std,
-                  alignment.mean_rad * kRadToDeg, att.mean, att_last.mean);
+      std::printf("%-24s %8.2f +- %-6.2f %8.2f %10.1f %10.1f %10.1f\n", row_label.c_str(), mse.mean, mse.std,
+                  hold.mean, alignment.mean_rad * kRadToDeg, att.mean, att_last.mean);
     } else {
       std::printf("%s on %s: %lld trajectories, frames 2..%u\n", model_path.c_str(), dataset.c_str(),
                   static_cast<long long>(count), horizon + 1);
-      std::printf("  pixel MSE x1e3          %.3f +- %.3f\n", mse.mean, mse.std);
+      std::printf("  pixel MSE x1e3          %.3f +- %.3f (frame 1 held still: %.3f)\n", mse.mean, mse.std, hold.mean);
       std::printf("  attitude error (deg)    encoder %.2f, predicted mean %.2f, at frame %u %.2f\n",
                   alignment.mean_rad * kRadToDeg, att.mean, horizon + 1, att_last.mean);
       if (!strip_path.empty()) std::printf("  strip                   %s\n", strip_path.c_str());
