@@ -173,6 +173,8 @@ if(RBD_WITH_TORCH)
   add_dependencies(trainer_training_test rbd-train)
   rbd_trainer_test(export_test)
   target_link_libraries(export_test PRIVATE rbd::exporter_torch rbd::datagen)
+  add_test(NAME plot_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/trainer/plot_cli_test.sh $<TARGET_FILE:rbd-plot>)
+  set_tests_properties(plot_cli PROPERTIES LABELS unit)
 endif()
 
 # The documented runtime example compiles with the flight flags and runs.

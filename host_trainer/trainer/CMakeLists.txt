@@ -27,6 +27,10 @@ add_executable(rbd-train train_main.cpp)
 target_link_libraries(rbd-train PRIVATE rbd::trainer CLI11::CLI11)
 target_compile_options(rbd-train PRIVATE -Wall -Wextra -Werror)
 
+add_executable(rbd-plot plot_main.cpp)
+target_link_libraries(rbd-plot PRIVATE rbd::trainer CLI11::CLI11)
+target_compile_options(rbd-plot PRIVATE -Wall -Wextra -Werror)
+
 add_executable(rbd-eval eval_main.cpp)
 target_link_libraries(rbd-eval PRIVATE rbd::trainer CLI11::CLI11)
 target_compile_options(rbd-eval PRIVATE -Wall -Wextra -Werror)

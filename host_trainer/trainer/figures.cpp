@@ -32,24 +32,49 @@ std::string format_tick(double v) {
 
 void write_error_plot_png(const std::string& path, const std::vector<int>& steps, const std::vector<double>& mean,
                           const std::vector<double>& std_dev, const std::string& title, const std::string& y_label) {
-  if (steps.empty() || steps.size() != mean.size() || steps.size() != std_dev.size()) {
+  if (std_dev.size() != mean.size()) {
     throw std::runtime_error("error plot: steps, mean and std must be non-empty and of equal length");
+  }
+  write_curves_png(path, steps, {Curve{"", mean, std_dev}}, title, y_label);
+}
+
+void write_curves_png(const std::string& path, const std::vector<int>& steps, const std::vector<Curve>& curves,
+                      const std::string& title, const std::string& y_label) {
+  if (steps.empty() || curves.empty()) throw std::runtime_error("curve plot: no steps or no curves");
+  for (const Curve& c : curves) {
+    if (c.mean.size() != steps.size() || (!c.std_dev.empty() && c.std_dev.size() != steps.size())) {
+      throw std::runtime_error("curve plot: curve '" + c.label + "' has " + std::to_string(c.mean.size()) +
+                               " points for " + std::to_string(steps.size()) + " steps");
+    }
   }
   const int W = 720, H = 440, left = 80, right = 20, top = 40, bottom = 60;
   cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
   double y_max = 0.0;
-  for (std::size_t i = 0; i < mean.size(); ++i) y_max = std::max(y_max, mean[i] + std_dev[i]);
-  if (!(y_max > 0.0) || !std::isfinite(y_max)) y_max = 1.0;
+  for (const Curve& c : curves)
+    for (std::size_t i = 0; i < c.mean.size(); ++i) {
+      const double y = c.mean[i] + (c.std_dev.empty() ? 0.0 : c.std_dev[i]);
+      if (std::isfinite(y)) y_max = std::max(y_max, y);
+    }
+  if (!(y_max > 0.0)) y_max = 1.0;
   y_max *= 1.05;
   const double x_min = steps.front(), x_max = std::max<double>(steps.back(), x_min + 1);
   auto px = [&](double x) { return left + static_cast<int>((x - x_min) / (x_max - x_min) * (W - left - right)); };
-  auto py = [&](double y) { return top + static_cast<int>((1.0 - y / y_max) * (H - top - bottom)); };
-
-  // Shaded +- std band.
-  std::vector<cv::Point> band;
-  for (std::size_t i = 0; i < steps.size(); ++i) band.emplace_back(px(steps[i]), py(mean[i] + std_dev[i]));
-  for (std::size_t i = steps.size(); i-- > 0;) band.emplace_back(px(steps[i]), py(std::max(0.0, mean[i] - std_dev[i])));
-  cv::fillPoly(img, std::vector<std::vector<cv::Point>>{band}, cv::Scalar(240, 215, 190));
+  auto py = [&](double y) { return top + static_cast<int>((1.0 - std::min(y, y_max) / y_max) * (H - top - bottom)); };
+  // Line colours (BGR), then the lighter band colour of each.
+  const cv::Scalar colours[] = {{160, 60, 0}, {0, 100, 220}, {40, 150, 40}, {140, 40, 160}, {0, 0, 0}};
+  const cv::Scalar bands[] = {{240, 215, 190}, {190, 215, 250}, {200, 235, 200}, {235, 200, 240}, {220, 220, 220}};
+  const std::size_t n_colours = sizeof colours / sizeof colours[0];
+  // Shaded +- std bands, all before any line.
+  for (std::size_t k = 0; k < curves.size(); ++k) {
+    const Curve& c = curves[k];
+    if (c.std_dev.empty()) continue;
+    std::vector<cv::Point> band;
+    for (std::size_t i = 0; i < steps.size(); ++i) band.emplace_back(px(steps[i]), py(c.mean[i] + c.std_dev[i]));
+    for (std::size_t i = steps.size(); i-- > 0;) band.emplace_back(px(steps[i]), py(std::max(0.0, c.mean[i] - c.std_dev[i])));
+    cv::Mat layer = img.clone();
+    cv::fillPoly(layer, std::vector<std::vector<cv::Point>>{band}, bands[k % n_colours]);
+    cv::addWeighted(layer, curves.size() > 1 ? 0.5 : 1.0, img, curves.size() > 1 ? 0.5 : 0.0, 0.0, img);
+  }
   // Axes, ticks, grid.
   const cv::Scalar black(0, 0, 0), grey(200, 200, 200);
   for (int k = 0; k <= 5; ++k) {
@@ -66,10 +91,19 @@ void write_error_plot_png(const std::string& path, const std::vector<int>& steps
   }
   cv::line(img, {left, top}, {left, H - bottom}, black, 1);
   cv::line(img, {left, H - bottom}, {W - right, H - bottom}, black, 1);
-  // Mean curve.
-  for (std::size_t i = 1; i < steps.size(); ++i) {
-    cv::line(img, {px(steps[i - 1]), py(mean[i - 1])}, {px(steps[i]), py(mean[i])}, cv::Scalar(160, 60, 0), 2,
-             cv::LINE_AA);
+  // Mean curves and their legend.
+  for (std::size_t k = 0; k < curves.size(); ++k) {
+    const Curve& c = curves[k];
+    for (std::size_t i = 1; i < steps.size(); ++i) {
+      if (!std::isfinite(c.mean[i - 1]) || !std::isfinite(c.mean[i])) continue;
+      cv::line(img, {px(steps[i - 1]), py(c.mean[i - 1])}, {px(steps[i]), py(c.mean[i])}, colours[k % n_colours], 2,
+               cv::LINE_AA);
+    }
+    if (!c.label.empty()) {
+      const int y = top + 35 + 18 * static_cast<int>(k);
+      cv::line(img, {W - right - 170, y - 4}, {W - right - 145, y - 4}, colours[k % n_colours], 2, cv::LINE_AA);
+      cv::putText(img, c.label, {W - right - 140, y}, cv::FONT_HERSHEY_SIMPLEX, 0.45, black, 1, cv::LINE_AA);
+    }
   }
   cv::putText(img, title, {left, 25}, cv::FONT_HERSHEY_SIMPLEX, 0.55, black, 1, cv::LINE_AA);
   cv::putText(img, "frame index t", {W / 2 - 40, H - 15}, cv::FONT_HERSHEY_SIMPLEX, 0.45, black, 1, cv::LINE_AA);

@@ -12,6 +12,17 @@ namespace rbd::trainer {
 void write_error_plot_png(const std::string& path, const std::vector<int>& steps, const std::vector<double>& mean,
                           const std::vector<double>& std_dev, const std::string& title, const std::string& y_label);
 
+struct Curve {
+  std::string label;             // legend entry (empty: none)
+  std::vector<double> mean;      // one value per step
+  std::vector<double> std_dev;   // empty, or one per step: a shaded +- band
+};
+
+// Several curves against the step index on shared axes, with a legend.
+// Written atomically. Non-finite points are left out of the lines.
+void write_curves_png(const std::string& path, const std::vector<int>& steps, const std::vector<Curve>& curves,
+                      const std::string& title, const std::string& y_label);
+
 // Rows of equally sized RGB uint8 frames (H x W x 3, HWC), each enlarged
 // `scale` times, a 2-pixel grey gap between frames and rows; row labels on
 // the left. Written atomically.
