@@ -13,6 +13,7 @@ add_library(rbd_trainer STATIC
   so3_torch.cpp
   models.cpp
   train.cpp
+  distributed.cpp
   eval.cpp
 )
 add_library(rbd::trainer ALIAS rbd_trainer)

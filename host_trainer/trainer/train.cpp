@@ -14,6 +14,7 @@
 
 #include "atomic_output.h"
 #include "dataset.h"
+#include "distributed.h"
 #include "models.h"
 #include "progress.h"
 #include "run_io.h"
@@ -110,6 +111,18 @@ struct Accumulator {
     for (int i = 0; i < 5; ++i) sums[i] += n * v[i].item<double>();
     count += n;
   }
+  void add(const Accumulator& other) {
+    for (int i = 0; i < 5; ++i) sums[i] += other.sums[i];
+    count += other.count;
+  }
+  // Sums over the ranks of a process group.
+  void all_reduce(ProcessGroup& group) {
+    if (!group.distributed()) return;
+    Tensor v = torch::tensor({sums[0], sums[1], sums[2], sums[3], sums[4], count}, torch::kFloat64);
+    group.all_reduce_sum(v);
+    for (int i = 0; i < 5; ++i) sums[i] = v[i].item<double>();
+    count = v[5].item<double>();
+  }
   EpochLosses mean() const {
     const double c = count > 0 ? count : 1.0;
     return {sums[0] / c, sums[1] / c, sums[2] / c, sums[3] / c, sums[4] / c};
@@ -194,6 +207,8 @@ json make_config_json(const TrainOptions& o, const Dataset& data, const LossWeig
           {"model", o.model},
           {"seq_len", o.seq_len},
           {"batch", o.batch},
+          {"world_size", o.world_size},
+          {"micro_batches", o.micro_batches},
           {"lr", o.lr},
           {"weight_decay", o.weight_decay},
           {"grad_clip", o.grad_clip},
@@ -207,8 +222,15 @@ json make_config_json(const TrainOptions& o, const Dataset& data, const LossWeig
 }
 
 // Keys that define the computation: a resumed run must agree on all of them.
-const char* const kFixedKeys[] = {"dataset", "model", "seq_len", "batch", "lr", "weight_decay",
-                                  "grad_clip", "seed", "substeps", "loss_weights"};
+// world_size and micro_batches are 1 in runs written before they existed.
+const char* const kFixedKeys[] = {"dataset", "model", "seq_len", "batch", "world_size", "micro_batches", "lr",
+                                  "weight_decay", "grad_clip", "seed", "substeps", "loss_weights"};
+json fixed_value(const json& config, const char* key) {
+  if (!config.contains(key) && (std::strcmp(key, "world_size") == 0 || std::strcmp(key, "micro_batches") == 0)) {
+    return 1;
+  }
+  return config.value(key, json());
+}
 
 void rewrite_metrics_up_to(const std::string& path, std::int64_t last_epoch) {
   if (!fs::exists(path)) return;
@@ -232,15 +254,27 @@ void append_line(const std::string& path, const std::string& line) {
   if (!out) throw std::runtime_error(path + ": write failed");
 }
 
+std::string fmt_hex(std::uint64_t v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(v));
+  return buf;
+}
+
 std::string fmt(const char* f, double v) {
   char buf[64];
   std::snprintf(buf, sizeof buf, f, v);
   return buf;
 }
 
-EpochLosses validate(SequenceModel& model, const Dataset& data, const std::vector<Window>& windows,
+// Validation losses; each rank of the group scores a contiguous share of the
+// windows and the sums are added up.
+EpochLosses validate(SequenceModel& model, const Dataset& data, const std::vector<Window>& all_windows,
                      std::int64_t seq_len, std::int64_t batch, const LossWeights& weights,
-                     const torch::Device& device) {
+                     const torch::Device& device, ProcessGroup& group) {
+  const std::size_t n = all_windows.size(), W = static_cast<std::size_t>(group.world_size());
+  const std::size_t r = static_cast<std::size_t>(group.rank());
+  const std::vector<Window> windows(all_windows.begin() + static_cast<std::ptrdiff_t>(n * r / W),
+                                    all_windows.begin() + static_cast<std::ptrdiff_t>(n * (r + 1) / W));
   torch::NoGradGuard no_grad;
   model.eval();
   Accumulator acc;
@@ -249,7 +283,47 @@ EpochLosses validate(SequenceModel& model, const Dataset& data, const std::vecto
                                    windows.begin() + static_cast<std::ptrdiff_t>(std::min(windows.size(), i + static_cast<std::size_t>(batch))));
     acc.add(compute_losses(model, load_frames(data, part, seq_len, device), weights), static_cast<double>(part.size()));
   }
+  acc.all_reduce(group);
   return acc.mean();
+}
+
+// FNV-1a 64 over the bytes of every parameter and buffer, in order: equal
+// hashes mean bitwise equal models (the step log, the ranks' agreement).
+std::uint64_t model_hash(torch::nn::Module& model) {
+  std::uint64_t h = 1469598103934665603ull;
+  auto mix = [&](const Tensor& t) {
+    const Tensor c = t.detach().to(torch::kCPU).contiguous();
+    const auto* p = static_cast<const unsigned char*>(c.data_ptr());
+    for (std::size_t i = 0; i < c.nbytes(); ++i) h = (h ^ p[i]) * 1099511628211ull;
+  };
+  for (const auto& p : model.parameters()) mix(p);
+  for (const auto& b : model.buffers()) mix(b);
+  return h;
+}
+
+// Sets every rank's buffers (BatchNorm running statistics) to rank 0's, as
+// PyTorch's DistributedDataParallel does, so that all ranks hold one model.
+void broadcast_buffers(torch::nn::Module& model, ProcessGroup& group) {
+  if (!group.distributed()) return;
+  for (auto& b : model.buffers()) {
+    Tensor c = b.detach().to(torch::kCPU).contiguous();
+    group.broadcast(c, 0);
+    torch::NoGradGuard no_grad;
+    b.copy_(c);
+  }
+}
+
+// Every rank must start from the same model: compares rank 0's hash.
+void check_ranks_agree(torch::nn::Module& model, ProcessGroup& group, const char* what) {
+  if (!group.distributed()) return;
+  const std::uint64_t mine = model_hash(model);
+  Tensor h = torch::tensor({static_cast<std::int64_t>(mine)}, torch::kInt64);
+  group.broadcast(h, 0);
+  if (static_cast<std::uint64_t>(h.item<std::int64_t>()) != mine) {
+    throw std::runtime_error("rank " + std::to_string(group.rank()) + ": " + what +
+                             " differs from rank 0's (with --resume, every rank must read the same "
+                             "checkpoint_last.pt: a shared --out, or a copy of rank 0's)");
+  }
 }
 
 }  // namespace
@@ -267,6 +341,9 @@ TrainSummary run_training(const TrainOptions& o) {
   if (o.max_minutes < 0.0) throw std::runtime_error("--max-minutes must be >= 0");
   if (!(o.checkpoint_minutes >= 0.0)) throw std::runtime_error("--checkpoint-minutes must be >= 0");
   if (o.max_bad_batches < 1) throw std::runtime_error("--max-bad-batches must be >= 1");
+  if (o.micro_batches < 1 || o.micro_batches > o.batch) {
+    throw std::runtime_error("--micro-batches must be in [1, --batch]");
+  }
 
   const std::string preset = o.loss_preset.empty() ? (kind == ModelKind::kSo3 ? "all" : "dyn-ae") : o.loss_preset;
   LossWeights w = preset_weights(preset);
@@ -282,6 +359,15 @@ TrainSummary run_training(const TrainOptions& o) {
 
   const torch::Device device = parse_device(o.device);
   if (o.threads > 0) torch::set_num_threads(o.threads);
+  if (o.world_size > 1 && device.is_cuda()) {
+    throw std::runtime_error("--world-size > 1 with --device cuda needs NCCL, which this build does not use; "
+                             "docs/scale-out.md");
+  }
+  // Joins the process group first, so that a rank with bad options or data
+  // fails before the others wait for it in a collective.
+  ProcessGroup group(GroupOptions{o.world_size, o.rank, o.master_addr, o.master_port, o.dist_timeout_seconds});
+  const bool writer = group.rank() == 0;  // rank 0 writes the run directory
+  const bool progress = o.progress && writer;
 
   const Dataset data(o.data_dir);
   const DatasetMeta& meta = data.meta();
@@ -305,9 +391,9 @@ TrainSummary run_training(const TrainOptions& o) {
     const RunConfig old = read_run_config(run);
     std::string diffs;
     for (const char* key : kFixedKeys) {
-      if (old.json.value(key, json()) != config.value(key, json())) {
-        diffs += std::string(diffs.empty() ? "" : ", ") + key + " (run: " + old.json.value(key, json()).dump() +
-                 ", now: " + config.value(key, json()).dump() + ")";
+      if (fixed_value(old.json, key) != fixed_value(config, key)) {
+        diffs += std::string(diffs.empty() ? "" : ", ") + key + " (run: " + fixed_value(old.json, key).dump() +
+                 ", now: " + fixed_value(config, key).dump() + ")";
       }
     }
     if (!diffs.empty()) throw std::runtime_error("--resume " + run + ": options differ from the run's: " + diffs);
@@ -315,14 +401,16 @@ TrainSummary run_training(const TrainOptions& o) {
     if (!in) throw std::runtime_error(split_path + ": missing");
     split = split_from_json(json::parse(in));
   } else {
-    if (fs::exists(config_path) || fs::exists(last_path)) {
+    if (writer && (fs::exists(config_path) || fs::exists(last_path))) {
       throw std::runtime_error(run + ": already holds a run; pass --resume to continue it, or choose another --out");
     }
-    fs::create_directories(run);
     split = make_split(meta.n, o.seed);
-    rbd::host::write_file_atomic(split_path, split_to_json(split).dump(2) + "\n");
+    if (writer) {
+      fs::create_directories(run);
+      rbd::host::write_file_atomic(split_path, split_to_json(split).dump(2) + "\n");
+    }
   }
-  rbd::host::write_file_atomic(config_path, config.dump(2) + "\n");
+  if (writer) rbd::host::write_file_atomic(config_path, config.dump(2) + "\n");
 
   // Model and optimiser; the initial weights depend on the seed alone.
   torch::manual_seed(o.seed);
@@ -332,8 +420,9 @@ TrainSummary run_training(const TrainOptions& o) {
   Position pos;
   if (o.resume) {
     pos = load_checkpoint(last_path, *model, optimizer, device);
-    rewrite_metrics_up_to(metrics_path, pos.epoch);
+    if (writer) rewrite_metrics_up_to(metrics_path, pos.epoch);
   }
+  check_ranks_agree(*model, group, o.resume ? "the resumed model" : "the initial model");
 
   // Windows: every start in the training trajectories; validation windows do
   // not overlap.
@@ -343,16 +432,22 @@ TrainSummary run_training(const TrainOptions& o) {
   for (std::int64_t k : split.val)
     for (std::int64_t t0 = 0; t0 + o.seq_len <= data.frames(); t0 += o.seq_len) val_windows.emplace_back(k, t0);
   const std::int64_t n_windows = static_cast<std::int64_t>(train_windows.size());
-  const std::int64_t n_batches = (n_windows + o.batch - 1) / o.batch;
+  // One step takes a global batch of batch x world_size windows; rank r
+  // trains on its r-th share of batch windows, in micro_batches parts.
+  const std::int64_t global_batch = o.batch * group.world_size();
+  const std::int64_t n_batches = (n_windows + global_batch - 1) / global_batch;
 
-  std::fprintf(stderr,
-               "rbd-train: %s model, %lld train / %lld val / %lld test trajectories, %lld windows of %lld frames, "
-               "%lld batches of %lld per epoch, device %s, %d threads\n",
-               o.model.c_str(), static_cast<long long>(split.train.size()), static_cast<long long>(split.val.size()),
-               static_cast<long long>(split.test.size()), static_cast<long long>(n_windows),
-               static_cast<long long>(o.seq_len), static_cast<long long>(n_batches), static_cast<long long>(o.batch),
-               o.device.c_str(), torch::get_num_threads());
-  if (pos.epoch >= o.epochs) {
+  if (writer) {
+    std::fprintf(stderr,
+                 "rbd-train: %s model, %lld train / %lld val / %lld test trajectories, %lld windows of %lld frames, "
+                 "%lld batches of %lld per epoch, device %s, %d threads%s\n",
+                 o.model.c_str(), static_cast<long long>(split.train.size()), static_cast<long long>(split.val.size()),
+                 static_cast<long long>(split.test.size()), static_cast<long long>(n_windows),
+                 static_cast<long long>(o.seq_len), static_cast<long long>(n_batches),
+                 static_cast<long long>(global_batch), o.device.c_str(), torch::get_num_threads(),
+                 group.distributed() ? (" per rank, " + std::to_string(group.world_size()) + " ranks").c_str() : "");
+  }
+  if (writer && pos.epoch >= o.epochs) {
     std::fprintf(stderr, "rbd-train: %s has finished %lld epochs already (--epochs %lld): nothing to do\n",
                  run.c_str(), static_cast<long long>(pos.epoch), static_cast<long long>(o.epochs));
   }
@@ -367,10 +462,12 @@ TrainSummary run_training(const TrainOptions& o) {
   auto params = model->parameters();
   auto last_checkpoint_time = std::chrono::steady_clock::now();
   auto write_last_checkpoint = [&] {
+    if (!writer) return;
     rbd::host::write_file_atomic(last_path, checkpoint_bytes(*model, optimizer, pos));
     last_checkpoint_time = std::chrono::steady_clock::now();
   };
   std::int64_t bad_in_a_row = 0;
+  bool stop_requested = false;
 
   while (pos.epoch < o.epochs) {
     std::vector<std::int64_t> order(static_cast<std::size_t>(n_windows));
@@ -384,23 +481,66 @@ TrainSummary run_training(const TrainOptions& o) {
     model->train();
     bool interrupted = false;
     for (std::int64_t b = pos.batch_in_epoch; b < n_batches; ++b) {
-      std::vector<Window> part;
-      for (std::int64_t i = b * o.batch; i < std::min(n_windows, (b + 1) * o.batch); ++i) {
-        part.push_back(train_windows[static_cast<std::size_t>(order[static_cast<std::size_t>(i)])]);
-      }
-      const Tensor frames = load_frames(data, part, o.seq_len, device);
+      const std::int64_t g0 = b * global_batch, g1 = std::min(n_windows, g0 + global_batch);
+      const std::int64_t mine0 = std::min(g1, g0 + group.rank() * o.batch), mine1 = std::min(g1, mine0 + o.batch);
+      const double n_global = static_cast<double>(g1 - g0);
+      const std::int64_t part_size = (o.batch + o.micro_batches - 1) / o.micro_batches;
       optimizer.zero_grad();
-      const LossTerms terms = compute_losses(*model, frames, w);
-      const double total = terms.total.item<double>();
-      bool good = std::isfinite(total);
+      Accumulator step;
+      bool good = true;
+      for (std::int64_t p0 = mine0; p0 < mine1 && good; p0 += part_size) {
+        std::vector<Window> part;
+        for (std::int64_t i = p0; i < std::min(mine1, p0 + part_size); ++i) {
+          part.push_back(train_windows[static_cast<std::size_t>(order[static_cast<std::size_t>(i)])]);
+        }
+        const Tensor frames = load_frames(data, part, o.seq_len, device);
+        const LossTerms terms = compute_losses(*model, frames, w);
+        good = std::isfinite(terms.total.item<double>());
+        if (!good) break;
+        // The step's loss is the mean over all its windows, on every rank.
+        (terms.total * (static_cast<double>(part.size()) / n_global)).backward();
+        step.add(terms, static_cast<double>(part.size()));
+      }
+      if (group.distributed()) {
+        // One all-reduce of every gradient, then one of the step's figures:
+        // loss sums, window count, "a rank had a non-finite loss", and rank
+        // 0's "time is up", so that every rank takes the same decisions.
+        std::vector<Tensor> grads;
+        for (auto& p : params) {
+          if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+          grads.push_back(p.grad().flatten());
+        }
+        Tensor flat = torch::cat(grads).to(torch::kCPU).contiguous();
+        group.all_reduce_sum(flat);
+        std::int64_t offset = 0;
+        for (auto& p : params) {
+          const std::int64_t n = p.numel();
+          p.mutable_grad().copy_(flat.narrow(0, offset, n).view_as(p));
+          offset += n;
+        }
+        Tensor figures = torch::tensor({step.sums[0], step.sums[1], step.sums[2], step.sums[3], step.sums[4],
+                                        step.count, good ? 0.0 : 1.0, writer && time_is_up() ? 1.0 : 0.0},
+                                       torch::kFloat64);
+        group.all_reduce_sum(figures);
+        for (int i = 0; i < 5; ++i) step.sums[i] = figures[i].item<double>();
+        step.count = figures[5].item<double>();
+        good = figures[6].item<double>() == 0.0;
+        stop_requested = figures[7].item<double>() > 0.0;
+      } else {
+        stop_requested = time_is_up();
+      }
       if (good) {
-        terms.total.backward();
         const double grad_norm = torch::nn::utils::clip_grad_norm_(params, o.grad_clip);
         good = std::isfinite(grad_norm);
         if (good) {
           optimizer.step();
-          pos.partial.add(terms, static_cast<double>(part.size()));
+          pos.partial.add(step);
         }
+      }
+      broadcast_buffers(*model, group);
+      if (!o.step_log.empty()) {
+        append_line(o.step_log, "epoch " + std::to_string(pos.epoch + 1) + " batch " + std::to_string(b + 1) +
+                                    (good ? "" : " skipped") + " model fnv1a64:" + fmt_hex(model_hash(*model)));
       }
       if (good) {
         bad_in_a_row = 0;
@@ -412,7 +552,7 @@ TrainSummary run_training(const TrainOptions& o) {
         pos.skipped += 1;
         bad_in_a_row += 1;
         if (bad_in_a_row >= o.max_bad_batches) {
-          if (o.progress) bar.finish("stopped: the loss is not finite");
+          if (progress) bar.finish("stopped: the loss is not finite");
           throw std::runtime_error(
               "training diverged: the loss or its gradient was not finite in " + std::to_string(bad_in_a_row) +
               " consecutive batches (epoch " + std::to_string(pos.epoch + 1) + ", batch " + std::to_string(b + 1) +
@@ -422,16 +562,16 @@ TrainSummary run_training(const TrainOptions& o) {
               "; try a smaller --lr, a smaller --grad-clip or more --substeps");
         }
       }
-      epoch_windows += static_cast<double>(part.size());
+      epoch_windows += n_global;
       pos.batch_in_epoch = b + 1;
       const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - epoch_start).count();
-      if (o.progress) {
+      if (progress) {
         const EpochLosses m = pos.partial.mean();
         bar.update(b + 1, "loss " + fmt("%.4g", m.total) + " (ae " + fmt("%.3g", m.ae) + " dyn " + fmt("%.3g", m.dyn) +
                               " R " + fmt("%.3g", m.latent_r) + " Pi " + fmt("%.3g", m.latent_pi) + ") " +
                               fmt("%.1f", epoch_windows / std::max(secs, 1e-9)) + " windows/s");
       }
-      if (b + 1 < n_batches && time_is_up()) {
+      if (b + 1 < n_batches && stop_requested) {
         interrupted = true;
         break;
       }
@@ -445,19 +585,19 @@ TrainSummary run_training(const TrainOptions& o) {
     total_windows += epoch_windows;
     total_train_seconds += train_seconds;
     if (interrupted) {
-      if (o.progress) bar.finish("stopped: --max-minutes reached");
+      if (progress) bar.finish("stopped: --max-minutes reached");
       write_last_checkpoint();
       summary.stopped_by_time = true;
       break;
     }
-    if (o.progress) bar.finish();
+    if (progress) bar.finish();
 
     if (pos.partial.count == 0) {
       throw std::runtime_error("epoch " + std::to_string(pos.epoch + 1) +
                                ": the loss was not finite in every batch; try a smaller --lr or more --substeps");
     }
     const EpochLosses train_losses = pos.partial.mean();
-    const EpochLosses val_losses = validate(*model, data, val_windows, o.seq_len, o.batch, w, device);
+    const EpochLosses val_losses = validate(*model, data, val_windows, o.seq_len, o.batch, w, device, group);
     const bool is_best = val_losses.dyn < pos.best_val_dyn;
     const double windows_per_s = epoch_windows / std::max(train_seconds, 1e-9);
     json line = {{"epoch", pos.epoch + 1},
@@ -476,23 +616,32 @@ TrainSummary run_training(const TrainOptions& o) {
       line["J_principal_moments"] = {ev[0].item<double>() / ev[2].item<double>(),
                                      ev[1].item<double>() / ev[2].item<double>(), 1.0};
     }
-    append_line(metrics_path, line.dump());
+    if (group.distributed()) line["world_size"] = group.world_size();
+    if (writer) append_line(metrics_path, line.dump());
     pos.epoch += 1;
     pos.batch_in_epoch = 0;
     pos.partial = Accumulator();
     pos.skipped = 0;
     if (is_best) pos.best_val_dyn = val_losses.dyn;
-    const std::string bytes = checkpoint_bytes(*model, optimizer, pos);
-    if (is_best) rbd::host::write_file_atomic(best_path, bytes);
-    rbd::host::write_file_atomic(last_path, bytes);
+    if (writer) {
+      const std::string bytes = checkpoint_bytes(*model, optimizer, pos);
+      if (is_best) rbd::host::write_file_atomic(best_path, bytes);
+      rbd::host::write_file_atomic(last_path, bytes);
+    }
     last_checkpoint_time = std::chrono::steady_clock::now();
     summary.train.push_back(train_losses);
     summary.val.push_back(val_losses);
-    std::fprintf(stderr,
+    if (writer) std::fprintf(stderr,
                  "epoch %lld: train loss %.5g (dyn %.4g) | val loss %.5g (dyn %.4g)%s | %.1f windows/s\n",
                  static_cast<long long>(pos.epoch), train_losses.total, train_losses.dyn, val_losses.total,
                  val_losses.dyn, is_best ? " best" : "", windows_per_s);
-    if (pos.epoch < o.epochs && time_is_up()) {
+    bool stop_after_epoch = writer && time_is_up();
+    if (group.distributed()) {
+      Tensor flag = torch::tensor({stop_after_epoch ? 1.0 : 0.0}, torch::kFloat64);
+      group.broadcast(flag, 0);
+      stop_after_epoch = flag.item<double>() > 0.0;
+    }
+    if (pos.epoch < o.epochs && stop_after_epoch) {
       summary.stopped_by_time = true;
       break;
     }
@@ -500,9 +649,10 @@ TrainSummary run_training(const TrainOptions& o) {
   summary.epochs_done = pos.epoch;
   summary.best_val_dyn = pos.best_val_dyn;
   summary.windows_per_second = total_train_seconds > 0 ? total_windows / total_train_seconds : 0.0;
-  if (total_windows > 0) {
-    std::fprintf(stderr, "rbd-train: %.1f windows/s (%s, %d threads)%s; run in %s\n", summary.windows_per_second,
+  if (writer && total_windows > 0) {
+    std::fprintf(stderr, "rbd-train: %.1f windows/s (%s, %d threads%s)%s; run in %s\n", summary.windows_per_second,
                  o.device.c_str(), torch::get_num_threads(),
+                 group.distributed() ? (" x " + std::to_string(group.world_size()) + " ranks").c_str() : "",
                  summary.stopped_by_time ? ", stopped by --max-minutes (continue with --resume)" : "", run.c_str());
   }
   return summary;

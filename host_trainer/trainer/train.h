@@ -45,7 +45,37 @@ struct TrainOptions {
   // those of the last good state.
   std::int64_t max_bad_batches = 20;
   bool progress = true;             // progress bar on stderr
+  // Each batch is processed in this many parts whose gradients add up
+  // (gradient accumulation; BatchNorm statistics are per part).
+  std::int64_t micro_batches = 1;
+  // Data-parallel training (docs/scale-out.md): world_size processes, each
+  // with `batch` windows per step, gradients averaged by an all-reduce over
+  // a c10d Gloo process group that meets at master_addr:master_port. Rank 0
+  // writes the run directory; a rank that stops makes the others fail within
+  // dist_timeout_seconds.
+  int world_size = 1;
+  int rank = 0;
+  std::string master_addr = "127.0.0.1";
+  int master_port = 29500;
+  double dist_timeout_seconds = 120.0;
+  // If set, one line per step: epoch, batch and a hash of the whole model
+  // (parameters and buffers), for checking that ranks stay identical.
+  std::string step_log;
 };
+
+// Where and how a process joins a data-parallel group (distributed.h).
+struct GroupOptions {
+  int world_size = 1;
+  int rank = 0;
+  std::string master_addr = "127.0.0.1";
+  int master_port = 29500;
+  double timeout_seconds = 120.0;  // rendezvous and every collective
+};
+
+// Reads WORLD_SIZE, RANK, MASTER_ADDR and MASTER_PORT from the environment
+// into `options` where they are set (command-line flags override them).
+// Throws std::runtime_error on a value that is not a number.
+void group_options_from_environment(GroupOptions* options);
 
 struct EpochLosses {
   double total = 0, ae = 0, dyn = 0, latent_r = 0, latent_pi = 0;

@@ -47,10 +47,51 @@ int main(int argc, char** argv) {
   app.add_option("--max-bad-batches", o.max_bad_batches,
                  "stop with an error after this many consecutive batches with a non-finite loss or gradient")
       ->capture_default_str();
+  app.add_option("--micro-batches", o.micro_batches,
+                 "process each batch in this many parts, adding their gradients (BatchNorm statistics per part)")
+      ->capture_default_str();
   bool quiet = false;
   app.add_flag("--quiet", quiet, "no progress bar");
+  // Scale-out (docs/scale-out.md); WORLD_SIZE, RANK, MASTER_ADDR and
+  // MASTER_PORT give the defaults.
+  rbd::trainer::GroupOptions group;
+  std::string master;
+  try {
+    rbd::trainer::group_options_from_environment(&group);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "rbd-train: error: %s\n", e.what());
+    return 2;
+  }
+  auto* scale = app.add_option_group("Scale-out", "data-parallel training over a c10d Gloo process group");
+  scale->add_option("--world-size", group.world_size, "number of processes (env WORLD_SIZE)")->capture_default_str();
+  scale->add_option("--rank", group.rank, "this process, 0 .. world-size - 1; rank 0 writes the run (env RANK)")
+      ->capture_default_str();
+  scale->add_option("--master", master, "HOST:PORT of rank 0's rendezvous (env MASTER_ADDR, MASTER_PORT; default " +
+                                            group.master_addr + ":" + std::to_string(group.master_port) + ")");
+  scale->add_option("--dist-timeout", o.dist_timeout_seconds,
+                    "seconds to wait for the other ranks at the rendezvous and in each all-reduce")
+      ->capture_default_str();
+  scale->add_option("--step-log", o.step_log, "append one line per step with a hash of the whole model");
   CLI11_PARSE(app, argc, argv);
   o.progress = !quiet;
+  if (!master.empty()) {
+    const std::size_t colon = master.rfind(':');
+    if (colon == std::string::npos || colon == 0 || colon + 1 == master.size()) {
+      std::fprintf(stderr, "rbd-train: error: --master must be HOST:PORT, got '%s'\n", master.c_str());
+      return 2;
+    }
+    group.master_addr = master.substr(0, colon);
+    try {
+      group.master_port = std::stoi(master.substr(colon + 1));
+    } catch (const std::exception&) {
+      std::fprintf(stderr, "rbd-train: error: --master %s: the port is not a number\n", master.c_str());
+      return 2;
+    }
+  }
+  o.world_size = group.world_size;
+  o.rank = group.rank;
+  o.master_addr = group.master_addr;
+  o.master_port = group.master_port;
   try {
     rbd::trainer::run_training(o);
   } catch (const std::exception& e) {
