@@ -1,0 +1,119 @@
+#!/usr/bin/env python3
+"""Write models/README.md from the shipped models' runs and reports.
+
+For each body B it reads runs/B-so3/{config.json,metrics.jsonl,eval-test.json},
+data/B/meta.json and models/B.report.json (Python standard library only), and
+prints one section with the dataset, the commands, the training time and the
+quantisation report. Usage: scripts/models-readme.py > models/README.md
+"""
+import json
+import os
+import sys
+
+BODIES = ["cube", "prism", "cube-nonuniform", "prism-nonuniform", "calipso", "cloudsat"]
+MACHINE = ("this project's 2-core reference machine (Debian 12, AMD EPYC, 2 vCPUs, CPU only, "
+           "LibTorch 1.13 from Debian)")
+
+
+def load(path):
+    with open(path) as f:
+        return json.load(f)
+
+
+def metrics(path):
+    with open(path) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def section(b):
+    run = "runs/%s-so3" % b
+    cfg = load(os.path.join(run, "config.json"))
+    meta = load(os.path.join("data", b, "meta.json"))
+    rep = load(os.path.join("models", "%s.report.json" % b))
+    ev = load(os.path.join(run, "eval-test.json"))
+    epochs = metrics(os.path.join(run, "metrics.jsonl"))
+    best = [e for e in epochs if e.get("best")][-1]
+    train_s = sum(e["train_seconds"] for e in epochs if e["epoch"] <= best["epoch"])
+    windows = sum(e["windows_per_s"] * e["train_seconds"] for e in epochs if e["epoch"] <= best["epoch"])
+    threads = sorted({e["threads"] for e in epochs})
+    pm = ev["principal_moments"]
+    f = rep["files"]
+    mse = rep["pixel_mse_x1e3"]
+    lat = rep["int8_vs_f32_latent_attitude_deg"]
+    out = []
+    out.append("## %s\n" % b)
+    out.append("- Dataset `data/%s`: %d trajectories × %d frames, Δt = %g s, seed %s, |Π₀| = %g; "
+               "J source: %s. Hash `%s` (recorded in the model's provenance)."
+               % (b, meta["n"], meta["steps"] + 1, meta["dt"], meta.get("seed"), meta["initial_conditions"]["pi_norm"],
+                  meta.get("J_source", "?"), rep["dataset_hash"]))
+    out.append("- Training: %d epoch(s), %s windows, %.1f minutes of training at %.0f windows/s, %s thread(s), "
+               "batch %d, seed %d, on %s. The export uses `checkpoint_best.pt` (epoch %d, lowest validation "
+               "L_dyn)." % (best["epoch"], format(int(round(windows)), ","), train_s / 60.0, windows / train_s,
+                           "/".join(str(t) for t in threads), cfg["batch"], cfg["seed"], MACHINE, best["epoch"]))
+    out.append("- Evaluation (`rbd-eval`, LibTorch, %d test trajectories): pixel MSE ×1e3 **%.2f ± %.2f** "
+               "(autoencoder floor %.2f); latent attitude error after alignment %.0f°; learned principal "
+               "moments %s against the true %s (max relative error %.0f %%)."
+               % (ev["trajectories"], ev["pixel_mse_x1e3"]["mean"], ev["pixel_mse_x1e3"]["std"],
+                  ev["autoencoder_pixel_mse_x1e3"], ev["latent_attitude_error_deg"]["encoder"]["mean"],
+                  " / ".join("%.3f" % x for x in pm["learned"]), " / ".join("%.3f" % x for x in pm["true"]),
+                  100 * pm["max_rel_error"]))
+    out.append("")
+    out.append("| quantisation report (`models/%s.report.json`, %d test trajectories) | value |"
+               % (b, mse["trajectories"]))
+    out.append("|---|---|")
+    out.append("| files, float32 / int8 | %s B / %s B (%.1f %%) |"
+               % (format(f["f32_bytes"], ","), format(f["int8_bytes"], ","), 100 * f["int8_over_f32"]))
+    d = rep["libtorch_vs_runtime_f32"]
+    out.append("| LibTorch vs runtime float32, max \\|R\\| entry / decoder output difference | %.1e / %.1e |"
+               % (d["max_abs_R_entry_difference"], d["max_abs_decoder_output_difference"]))
+    out.append("| int8 vs float32 latent attitude, median / max | %.3f° / %.2f° (%d frames) |"
+               % (lat["median"], lat["max"], lat["frames"]))
+    out.append("| 30-step pixel MSE ×1e3, runtime float32 / int8 | %.2f / %.2f (ratio %.3f) |"
+               % (mse["f32"]["mean"], mse["int8"]["mean"], mse["int8_over_f32"]))
+    out.append("| arena bytes, float32 / int8 | %s / %s |"
+               % (format(rep["arena_bytes"]["f32"], ","), format(rep["arena_bytes"]["int8"], ",")))
+    out.append("")
+    return "\n".join(out)
+
+
+def main():
+    print("""# Shipped models
+
+Twelve models, a float32 and an int8 file for each of the six bodies,
+trained on the CPU with a small budget (one or two epochs): they have learned
+colour, position and coarse motion, not the attitude, and predict blurred
+images. docs/RESULTS.md compares them with the baselines.
+Written by `scripts/models-readme.py` from the runs and the reports.
+
+Every model is made by one command, `./rbd reproduce --body NAME`, which runs:
+
+```
+./rbd datagen --body NAME --out data/NAME                      # n 1000, steps 100, dt 1e-3, seed 0
+./rbd train --data data/NAME --model so3 --out runs/NAME-so3 \\
+            --epochs E --max-minutes 30 --batch 32 --threads T --seed 0
+./rbd export --run runs/NAME-so3 --checkpoint best --out out/reproduce/NAME \\
+             --calib-frames 512 --report-trajectories 50 --threads T
+./rbd eval --run runs/NAME-so3 --split test --horizon 30
+```
+
+E is 2 for the prism and 1 for the other bodies. The shipped files were
+exported with `--out models/NAME`. The prism model was trained with 2
+threads, as one run on its own (with `--epochs 100 --max-minutes 30`, whose
+best checkpoint is the end of epoch 2). The other five were trained with 1
+thread, two runs at a time. Calibration: min/max of every tensor over 512
+training frames, each range widened to include 0 (docs/model-format.md).
+The runtime's MSE differs slightly from `rbd-eval`'s: 50 trajectories, not
+200, and the runtime decodes to bytes before scoring.
+
+`./rbd inspect models/NAME.int8.rbdm` verifies and describes a file. The test
+`shipped_models_verify` checks all twelve.
+""")
+    for b in BODIES:
+        try:
+            print(section(b))
+        except (OSError, KeyError, ValueError, IndexError) as e:
+            print("## %s\n\nnot available: %s\n" % (b, e), file=sys.stdout)
+
+
+if __name__ == "__main__":
+    main()
