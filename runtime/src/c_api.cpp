@@ -2,6 +2,7 @@
 
 #include <new>
 
+#include "rbd/limits.h"
 #include "rbd/predictor.h"
 
 namespace {
@@ -92,6 +93,10 @@ rbd_status rbd_estimate_state(rbd_predictor* predictor, const uint8_t* frame_t, 
 rbd_status rbd_rollout(const rbd_predictor* predictor, const rbd_state* initial, uint32_t n_steps, rbd_state* out,
                        uint32_t capacity) {
   if (predictor == nullptr || initial == nullptr || out == nullptr) {
+    return code(rbd::Status::kInvalidArgument);
+  }
+  // The limit of the C++ API, which the chunks below would not reach.
+  if (n_steps > rbd::kMaxRolloutSteps) {
     return code(rbd::Status::kInvalidArgument);
   }
   if (capacity < n_steps) {

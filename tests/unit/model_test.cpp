@@ -12,6 +12,7 @@
 
 #include "model_builder.h"
 #include "model_fixtures.h"
+#include "rbd/limits.h"
 #include "rbd/model.h"
 #include "rbd/predictor.h"
 #include "rbd/rbd.h"
@@ -357,6 +358,12 @@ TEST(Model, CApiGivesTheSameBits) {
     EXPECT_EQ(cfuture[static_cast<std::size_t>(i)].q[1], future[static_cast<std::size_t>(i)].inertial_q_body.x) << i;
     EXPECT_EQ(cfuture[static_cast<std::size_t>(i)].pi[0], future[static_cast<std::size_t>(i)].pi_body.x) << i;
   }
+  // Above the step limit both APIs refuse, before writing anything (the
+  // buffers are not that large: nothing may be written).
+  const std::uint32_t too_many = rbd::kMaxRolloutSteps + 1u;
+  EXPECT_EQ(m.predictor.rollout(s.state(), too_many, future.data(), too_many), rbd::Status::kInvalidArgument);
+  EXPECT_EQ(rbd_rollout(&cp, &start, too_many, cfuture.data(), too_many),
+            static_cast<int>(rbd::Status::kInvalidArgument));
   std::vector<std::uint8_t> img1(a.size()), img2(a.size());
   ASSERT_EQ(rbd_decode(&cp, ce.R, img1.data(), img1.size()), 0);
   ASSERT_EQ(m.predictor.decode(s.inertial_R_body, img2.data(), img2.size()), rbd::Status::kOk);
