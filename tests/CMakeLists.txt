@@ -127,6 +127,10 @@ rbd_unit_test(linalg_so3_test)
 rbd_unit_test(log_map_test)
 rbd_unit_test(dynamics_test)
 rbd_unit_test(determinism_test)
+# The fast kernels against the reference ones (internal headers of the runtime).
+rbd_unit_test(kernels_test)
+target_include_directories(kernels_test PRIVATE ${CMAKE_SOURCE_DIR}/runtime/src)
+target_link_libraries(kernels_test PRIVATE rbd::schema)
 
 # Host-side code (exceptions allowed; not flight code).
 if(RBD_BUILD_HOST_TOOLS)

@@ -71,7 +71,7 @@ bool layer_i8(const schema::Layer* layer, const schema::Shape& in, std::int32_t 
   switch (layer->params_type()) {
     case schema::LayerParams::Conv2d: {
       const schema::Conv2d* p = layer->params_as_Conv2d();
-      kernels::conv2d_i8(geometry(p, in, out), src, zp_in, p->weights_i8()->data(), p->bias_i32()->data(),
+      kernels::conv2d_i8_fast(geometry(p, in, out), src, zp_in, p->weights_i8()->data(), p->bias_i32()->data(),
                          p->multiplier()->data(), p->shift()->data(), zp_out, dst);
       return true;
     }

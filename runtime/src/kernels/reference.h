@@ -33,13 +33,34 @@ void channel_affine_f32(std::uint32_t channels, std::uint32_t plane, const float
 // ---- int8 ----
 // Requantisation (the only rounding of the int8 path):
 //   clamp(zp_out + ((acc * multiplier + 2^(shift-1)) >> shift), -128, 127), in int64.
-std::int8_t requantize(std::int32_t acc, std::int32_t multiplier, std::uint32_t shift, std::int32_t zp_out) noexcept;
+// Inline: every int8 kernel calls it once per output.
+// Signed right shift must be arithmetic (floor division by 2^s); C++20
+// guarantees it and every supported compiler does it already.
+// This assertion is the check of that shift, so it shifts a negative value.
+// cppcheck-suppress shiftNegativeLHS
+static_assert((-5 >> 1) == -3, "arithmetic right shift required");  // NOLINT(hicpp-signed-bitwise)
+inline std::int8_t requantize(std::int32_t acc, std::int32_t multiplier, std::uint32_t shift,
+                              std::int32_t zp_out) noexcept {
+  const std::int64_t product = static_cast<std::int64_t>(acc) * static_cast<std::int64_t>(multiplier);
+  const std::int64_t half = static_cast<std::int64_t>(std::uint64_t{1} << (shift - 1u));  // shift in [1, 62]
+  // Arithmetic right shift of the signed product: floor division by 2^shift (docs/model-format.md).
+  const std::int64_t rounded = (product + half) >> shift;  // NOLINT(hicpp-signed-bitwise)
+  std::int64_t q = rounded + zp_out;
+  q = q < -128 ? -128 : q;
+  q = q > 127 ? 127 : q;
+  return static_cast<std::int8_t>(q);
+}
 void conv2d_i8(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
                const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift, std::int32_t zp_out,
                std::int8_t* out) noexcept;
 void dense_i8(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
               const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift, std::int32_t zp_out,
               std::int8_t* out) noexcept;
+// The same result as conv2d_i8, bit for bit, with loops the compiler
+// vectorises (fast_i8.cpp says why any order gives the same integers).
+void conv2d_i8_fast(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
+                    const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
+                    std::int32_t zp_out, std::int8_t* out) noexcept;
 // Dense with a float32 output: out[o] = float(acc[o]) * scale[o].
 void dense_i8_to_f32(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,
                      const std::int8_t* w, const std::int32_t* b, const float* scale, float* out) noexcept;

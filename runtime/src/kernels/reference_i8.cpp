@@ -3,23 +3,6 @@
 namespace rbd {
 namespace kernels {
 
-// Signed right shift must be arithmetic (floor division by 2^s); C++20
-// guarantees it and every supported compiler does it already.
-// This assertion is the check of that shift, so it shifts a negative value.
-// cppcheck-suppress shiftNegativeLHS
-static_assert((-5 >> 1) == -3, "arithmetic right shift required");  // NOLINT(hicpp-signed-bitwise)
-
-std::int8_t requantize(std::int32_t acc, std::int32_t multiplier, std::uint32_t shift, std::int32_t zp_out) noexcept {
-  const std::int64_t product = static_cast<std::int64_t>(acc) * static_cast<std::int64_t>(multiplier);
-  const std::int64_t half = static_cast<std::int64_t>(std::uint64_t{1} << (shift - 1u));  // shift in [1, 62]
-  // Arithmetic right shift of the signed product: floor division by 2^shift (docs/model-format.md).
-  const std::int64_t rounded = (product + half) >> shift;  // NOLINT(hicpp-signed-bitwise)
-  std::int64_t q = rounded + zp_out;
-  q = q < -128 ? -128 : q;
-  q = q > 127 ? 127 : q;
-  return static_cast<std::int8_t>(q);
-}
-
 // The reference convolution stays one plain loop nest in a fixed summation
 // order: it is the oracle for any optimised kernel (docs/runtime.md).
 // NOLINTNEXTLINE(readability-function-cognitive-complexity)

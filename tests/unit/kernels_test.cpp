@@ -1,0 +1,116 @@
+// The fast int8 convolution against the reference loop nest, bit for bit, on
+// random layers of every geometry the fast paths take (and some they hand
+// back to the reference), with weights, zero points and inputs at the
+// extremes the model verifier allows.
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <random>
+#include <vector>
+
+#include "kernels/reference.h"
+
+namespace {
+
+using rbd::kernels::Conv2dGeometry;
+
+struct Layer {
+  Conv2dGeometry g{};
+  std::vector<std::int8_t> in, w;
+  std::vector<std::int32_t> b, multiplier;
+  std::vector<std::uint8_t> shift;
+  std::int32_t zp_in = 0, zp_out = 0;
+};
+
+// A layer within the verifier's bounds: weights in [-127, 127] (some zero),
+// |bias| + fan_in * 127 * 255 <= INT32_MAX, shifts in [1, 62].
+Layer random_layer(std::mt19937& rng, std::uint32_t c_in, std::uint32_t h, std::uint32_t w, std::uint32_t c_out,
+                   std::uint32_t k, std::uint32_t stride, std::uint32_t pad, bool extreme) {
+  Layer L;
+  L.g.in_channels = c_in;
+  L.g.in_height = h;
+  L.g.in_width = w;
+  L.g.out_channels = c_out;
+  L.g.kernel = k;
+  L.g.stride = stride;
+  L.g.padding = pad;
+  L.g.out_height = (h + 2 * pad - k) / stride + 1;
+  L.g.out_width = (w + 2 * pad - k) / stride + 1;
+  std::uniform_int_distribution<int> i8(-128, 127), w8(-127, 127), zero(0, 4);
+  L.in.resize(static_cast<std::size_t>(c_in) * h * w);
+  for (auto& v : L.in) v = static_cast<std::int8_t>(extreme ? (zero(rng) < 2 ? -128 : 127) : i8(rng));
+  L.w.resize(static_cast<std::size_t>(c_out) * c_in * k * k);
+  for (auto& v : L.w) {
+    v = static_cast<std::int8_t>(extreme ? (zero(rng) < 2 ? -127 : 127) : (zero(rng) == 0 ? 0 : w8(rng)));
+  }
+  const std::int64_t fan_in = static_cast<std::int64_t>(c_in) * k * k;
+  const std::int64_t headroom = std::int64_t{2147483647} - fan_in * 127 * 255;
+  std::uniform_int_distribution<std::int64_t> bias(-std::min<std::int64_t>(headroom, 1 << 20),
+                                                   std::min<std::int64_t>(headroom, 1 << 20));
+  std::uniform_int_distribution<std::int32_t> mult(1 << 29, 2147483647);
+  std::uniform_int_distribution<int> sh(20, 40);
+  for (std::uint32_t o = 0; o < c_out; ++o) {
+    L.b.push_back(static_cast<std::int32_t>(extreme ? (o % 2 ? headroom : -headroom) : bias(rng)));
+    L.multiplier.push_back(mult(rng));
+    L.shift.push_back(static_cast<std::uint8_t>(sh(rng)));
+  }
+  L.zp_in = extreme ? (zero(rng) < 2 ? -128 : 127) : i8(rng);
+  L.zp_out = i8(rng);
+  return L;
+}
+
+std::vector<std::int8_t> run(const Layer& L, bool fast) {
+  std::vector<std::int8_t> out(static_cast<std::size_t>(L.g.out_channels) * L.g.out_height * L.g.out_width, 0x55);
+  auto* f = fast ? &rbd::kernels::conv2d_i8_fast : &rbd::kernels::conv2d_i8;
+  f(L.g, L.in.data(), L.zp_in, L.w.data(), L.b.data(), L.multiplier.data(), L.shift.data(), L.zp_out, out.data());
+  return out;
+}
+
+TEST(FastConvI8, MatchesTheReferenceOnRandomLayers) {
+  std::mt19937 rng(2026);
+  int layers = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    std::uniform_int_distribution<std::uint32_t> ch(1, 9), k(1, 5), pad(0, 2), stride(1, 2), size(1, 30);
+    const std::uint32_t kk = k(rng), p = pad(rng);
+    const std::uint32_t h = std::max(size(rng), kk), w = std::max(size(rng), kk);  // room for one output
+    const Layer L = random_layer(rng, ch(rng), h, w, ch(rng), kk, trial % 4 == 0 ? stride(rng) : 1u, p,
+                                 trial % 5 == 0);
+    ASSERT_EQ(run(L, true), run(L, false))
+        << "layer " << trial << ": " << L.g.in_channels << "x" << h << "x" << w << " -> " << L.g.out_channels
+        << ", kernel " << kk << ", stride " << L.g.stride << ", padding " << p;
+    ++layers;
+  }
+  EXPECT_EQ(layers, 300);
+}
+
+TEST(FastConvI8, MatchesTheReferenceOnThePaperLayers) {
+  // The encoder's and decoder's convolutions (docs/model-format.md), at the
+  // extremes of the accumulator bound and with random values.
+  struct Shape {
+    std::uint32_t c_in, h, w, c_out, pad;
+  };
+  const Shape shapes[] = {{3, 28, 28, 16, 0},  {16, 26, 26, 16, 0}, {16, 12, 12, 32, 0}, {32, 10, 10, 32, 0},
+                          {32, 8, 8, 32, 1},   {32, 16, 16, 16, 1}, {16, 32, 32, 16, 0}, {16, 30, 30, 3, 0}};
+  std::mt19937 rng(7);
+  for (const Shape& s : shapes) {
+    for (bool extreme : {false, true}) {
+      const Layer L = random_layer(rng, s.c_in, s.h, s.w, s.c_out, 3, 1, s.pad, extreme);
+      EXPECT_EQ(run(L, true), run(L, false)) << s.c_in << "x" << s.h << "x" << s.w << " pad " << s.pad
+                                              << (extreme ? " extreme" : "");
+    }
+  }
+}
+
+TEST(FastConvI8, WideInputsTakeTheOtherPaths) {
+  std::mt19937 rng(11);
+  // Unpadded but wider than a four-channel block (the padded path takes it),
+  // and wider than all 512 accumulators (the reference takes it).
+  for (std::uint32_t width : {200u, 700u}) {
+    for (std::uint32_t pad : {0u, 1u}) {
+      const Layer L = random_layer(rng, 2, 3, width, 5, 3, 1, pad, false);
+      EXPECT_EQ(run(L, true), run(L, false)) << width << " wide, padding " << pad;
+    }
+  }
+}
+
+}  // namespace
