@@ -47,13 +47,19 @@ void multiply_add(std::int32_t* acc, const std::int8_t* src, std::uint32_t n, st
 // The same for four output channels that read the same input: each input
 // value is loaded and offset once for all four.
 constexpr std::uint32_t kGroup = 4;
-void multiply_add4(std::int32_t (*acc)[kAccWords / kGroup], const std::int8_t* src, std::uint32_t n,
-                   const std::int16_t* w, std::int16_t zp) noexcept {
+constexpr std::uint32_t kGroupWords = kAccWords / kGroup;
+using GroupAccumulators = std::int32_t[kGroup][kGroupWords];
+
+void multiply_add4(GroupAccumulators& acc, const std::int8_t* src, std::uint32_t n, const std::int16_t* w,
+                   std::int16_t zp) noexcept {
   std::int32_t* a0 = acc[0];
   std::int32_t* a1 = acc[1];
   std::int32_t* a2 = acc[2];
   std::int32_t* a3 = acc[3];
-  const std::int16_t w0 = w[0], w1 = w[1], w2 = w[2], w3 = w[3];
+  const std::int16_t w0 = w[0];
+  const std::int16_t w1 = w[1];
+  const std::int16_t w2 = w[2];
+  const std::int16_t w3 = w[3];
   for (std::uint32_t i = 0; i < n; ++i) {
     const auto d = static_cast<std::int16_t>(static_cast<std::int16_t>(src[i]) - zp);
     a0[i] += static_cast<std::int16_t>(w0 * d);
@@ -63,44 +69,57 @@ void multiply_add4(std::int32_t (*acc)[kAccWords / kGroup], const std::int8_t* s
   }
 }
 
+// One block of the unpadded path: output channels o .. o + group - 1 (group
+// in [1, 4]; the missing ones get zero weights and are not stored), output
+// rows y0 .. y0 + rows - 1.
+struct Block {
+  std::uint32_t o, group, y0, rows;
+};
+
+void unpadded_block(const Conv2dGeometry& g, const Block& blk, const std::int8_t* in, std::int16_t zp_in,
+                    const std::int8_t* w, const std::int32_t* b, GroupAccumulators& acc) noexcept {
+  const std::uint32_t K = g.kernel;
+  const std::size_t weights_per_channel = static_cast<std::size_t>(g.in_channels) * K * K;
+  // The last row needs out_width columns only: no read past the input plane.
+  const std::uint32_t n = (blk.rows - 1u) * g.in_width + g.out_width;
+  for (std::uint32_t j = 0; j < kGroup; ++j) {
+    const std::int32_t bias = j < blk.group ? b[blk.o + j] : 0;
+    for (std::uint32_t i = 0; i < n; ++i) {
+      acc[j][i] = bias;
+    }
+  }
+  for (std::uint32_t c = 0; c < g.in_channels; ++c) {
+    const std::int8_t* plane = in + static_cast<std::size_t>(c) * g.in_height * g.in_width;
+    for (std::uint32_t ky = 0; ky < K; ++ky) {
+      for (std::uint32_t kx = 0; kx < K; ++kx) {
+        const std::size_t k = (static_cast<std::size_t>(c) * K + ky) * K + kx;
+        std::int16_t wv[kGroup] = {0, 0, 0, 0};
+        for (std::uint32_t j = 0; j < blk.group; ++j) {
+          wv[j] = w[(blk.o + j) * weights_per_channel + k];
+        }
+        multiply_add4(acc, plane + static_cast<std::size_t>(blk.y0 + ky) * g.in_width + kx, n, wv, zp_in);
+      }
+    }
+  }
+}
+
 // Padding 0: accumulators with the input's row stride, for groups of four
-// output channels (the missing ones of the last group get zero weights and
-// are not stored).
+// output channels.
 void conv_unpadded(const Conv2dGeometry& g, const std::int8_t* in, std::int16_t zp_in, const std::int8_t* w,
                    const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
                    std::int32_t zp_out, std::int8_t* out) noexcept {
-  constexpr std::uint32_t kWords = kAccWords / kGroup;
-  const std::uint32_t K = g.kernel;
-  const std::uint32_t rows_per_block = kWords / g.in_width;
-  const std::size_t weights_per_channel = static_cast<std::size_t>(g.in_channels) * K * K;
-  std::int32_t acc[kGroup][kWords];
+  const std::uint32_t rows_per_block = kGroupWords / g.in_width;
+  GroupAccumulators acc = {};
   for (std::uint32_t o = 0; o < g.out_channels; o += kGroup) {
-    const std::uint32_t group = (g.out_channels - o) >= kGroup ? kGroup : (g.out_channels - o);
+    const std::uint32_t left = g.out_channels - o;  // >= 1
+    const std::uint32_t group = left < kGroup ? left : kGroup;
     for (std::uint32_t y0 = 0; y0 < g.out_height; y0 += rows_per_block) {
       const std::uint32_t rows = (g.out_height - y0) < rows_per_block ? (g.out_height - y0) : rows_per_block;
-      // The last row needs out_width columns only: no read past the input plane.
-      const std::uint32_t n = (rows - 1u) * g.in_width + g.out_width;
-      for (std::uint32_t j = 0; j < kGroup; ++j) {
-        const std::int32_t bias = j < group ? b[o + j] : 0;
-        for (std::uint32_t i = 0; i < n; ++i) {
-          acc[j][i] = bias;
-        }
-      }
-      for (std::uint32_t c = 0; c < g.in_channels; ++c) {
-        const std::int8_t* plane = in + static_cast<std::size_t>(c) * g.in_height * g.in_width;
-        for (std::uint32_t ky = 0; ky < K; ++ky) {
-          for (std::uint32_t kx = 0; kx < K; ++kx) {
-            const std::size_t k = (static_cast<std::size_t>(c) * K + ky) * K + kx;
-            std::int16_t wv[kGroup] = {0, 0, 0, 0};
-            for (std::uint32_t j = 0; j < group; ++j) wv[j] = w[(o + j) * weights_per_channel + k];
-            multiply_add4(acc, plane + (y0 + ky) * g.in_width + kx, n, wv, zp_in);
-          }
-        }
-      }
+      unpadded_block(g, Block{o, group, y0, rows}, in, zp_in, w, b, acc);
       for (std::uint32_t j = 0; j < group; ++j) {
         for (std::uint32_t r = 0; r < rows; ++r) {
-          requantize_row(acc[j] + r * g.in_width, g.out_width, multiplier[o + j], shift[o + j], zp_out,
-                         out + (static_cast<std::size_t>(o + j) * g.out_height + y0 + r) * g.out_width);
+          requantize_row(acc[j] + static_cast<std::size_t>(r) * g.in_width, g.out_width, multiplier[o + j],
+                         shift[o + j], zp_out, out + (static_cast<std::size_t>(o + j) * g.out_height + y0 + r) * g.out_width);
         }
       }
     }
@@ -112,9 +131,10 @@ void conv_unpadded(const Conv2dGeometry& g, const std::int8_t* in, std::int16_t 
 void conv_padded(const Conv2dGeometry& g, const std::int8_t* in, std::int16_t zp_in, const std::int8_t* w,
                  const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
                  std::int32_t zp_out, std::int8_t* out) noexcept {
-  const std::uint32_t K = g.kernel, P = g.padding;
+  const std::uint32_t K = g.kernel;
+  const std::uint32_t P = g.padding;
   const std::uint32_t rows_per_block = kAccWords / g.out_width;
-  std::int32_t acc[kAccWords];
+  std::int32_t acc[kAccWords] = {};
   for (std::uint32_t o = 0; o < g.out_channels; ++o) {
     const std::int8_t* w_o = w + static_cast<std::size_t>(o) * g.in_channels * K * K;
     for (std::uint32_t y0 = 0; y0 < g.out_height; y0 += rows_per_block) {
@@ -143,14 +163,15 @@ void conv_padded(const Conv2dGeometry& g, const std::int8_t* in, std::int16_t zp
               if (y < P || y - P >= g.in_height) {
                 continue;  // zero padding: real 0 adds nothing
               }
-              multiply_add(acc + r * g.out_width + x_lo, plane + (y - P) * g.in_width + (x_lo + kx - P),
-                           x_hi - x_lo, wv, zp_in);
+              multiply_add(acc + static_cast<std::size_t>(r) * g.out_width + x_lo,
+                           plane + static_cast<std::size_t>(y - P) * g.in_width + (x_lo + kx - P), x_hi - x_lo, wv,
+                           zp_in);
             }
           }
         }
       }
       for (std::uint32_t r = 0; r < rows; ++r) {
-        requantize_row(acc + r * g.out_width, g.out_width, multiplier[o], shift[o], zp_out,
+        requantize_row(acc + static_cast<std::size_t>(r) * g.out_width, g.out_width, multiplier[o], shift[o], zp_out,
                        out + (static_cast<std::size_t>(o) * g.out_height + y0 + r) * g.out_width);
       }
     }
@@ -163,7 +184,7 @@ void conv2d_i8_fast(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t
                     const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
                     std::int32_t zp_out, std::int8_t* out) noexcept {
   const std::int16_t zp = static_cast<std::int16_t>(zp_in);  // an int8 zero point
-  if (g.stride == 1u && g.padding == 0u && g.in_width <= kAccWords / kGroup) {
+  if (g.stride == 1u && g.padding == 0u && g.in_width <= kGroupWords) {
     conv_unpadded(g, in, zp, w, b, multiplier, shift, zp_out, out);
   } else if (g.stride == 1u && g.out_width <= kAccWords) {
     conv_padded(g, in, zp, w, b, multiplier, shift, zp_out, out);
