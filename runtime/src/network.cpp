@@ -29,7 +29,7 @@ bool layer_f32(const schema::Layer* layer, const schema::Shape& in, const float*
   switch (layer->params_type()) {
     case schema::LayerParams::Conv2d: {
       const schema::Conv2d* p = layer->params_as_Conv2d();
-      kernels::conv2d_f32(geometry(p, in, out), src, p->weights_f32()->data(), p->bias_f32()->data(), dst);
+      kernels::conv2d_f32_fast(geometry(p, in, out), src, p->weights_f32()->data(), p->bias_f32()->data(), dst);
       return true;
     }
     case schema::LayerParams::Dense: {

@@ -1,10 +1,13 @@
-// The fast int8 convolution against the reference loop nest, bit for bit, on
-// random layers of every geometry the fast paths take (and some they hand
-// back to the reference), with weights, zero points and inputs at the
-// extremes the model verifier allows.
+// The fast int8 and float32 convolutions against the reference loop nests,
+// bit for bit, on random layers of every geometry the fast paths take (and
+// some they hand back to the reference): int8 weights, zero points and
+// inputs at the extremes the model verifier allows; float32 values with
+// signed zeros and subnormals.
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <cstring>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -109,6 +112,76 @@ TEST(FastConvI8, WideInputsTakeTheOtherPaths) {
     for (std::uint32_t pad : {0u, 1u}) {
       const Layer L = random_layer(rng, 2, 3, width, 5, 3, 1, pad, false);
       EXPECT_EQ(run(L, true), run(L, false)) << width << " wide, padding " << pad;
+    }
+  }
+}
+
+// ---- float32 ----
+
+struct LayerF32 {
+  Conv2dGeometry g{};
+  std::vector<float> in, w, b;
+};
+
+float special_or_random(std::mt19937& rng, bool specials) {
+  std::uniform_real_distribution<float> u(-2.0f, 2.0f);
+  std::uniform_int_distribution<int> pick(0, 9);
+  if (specials) {
+    switch (pick(rng)) {
+      case 0: return 0.0f;
+      case 1: return -0.0f;
+      case 2: return std::numeric_limits<float>::denorm_min() * static_cast<float>(pick(rng) + 1);
+      case 3: return -std::numeric_limits<float>::min() * 0.5f;
+      default: break;
+    }
+  }
+  return u(rng);
+}
+
+LayerF32 random_layer_f32(std::mt19937& rng, std::uint32_t c_in, std::uint32_t h, std::uint32_t w,
+                          std::uint32_t c_out, std::uint32_t k, std::uint32_t stride, std::uint32_t pad,
+                          bool specials) {
+  LayerF32 L;
+  L.g = Conv2dGeometry{c_in, h, w, c_out, (h + 2 * pad - k) / stride + 1, (w + 2 * pad - k) / stride + 1,
+                       k, stride, pad};
+  L.in.resize(static_cast<std::size_t>(c_in) * h * w);
+  for (auto& v : L.in) v = special_or_random(rng, specials);
+  L.w.resize(static_cast<std::size_t>(c_out) * c_in * k * k);
+  for (auto& v : L.w) v = special_or_random(rng, specials);
+  for (std::uint32_t o = 0; o < c_out; ++o) L.b.push_back(specials && o % 2 ? -0.0f : special_or_random(rng, false));
+  return L;
+}
+
+// Output bit patterns (so that -0 and +0 differ).
+std::vector<std::uint32_t> run_f32(const LayerF32& L, bool fast) {
+  std::vector<float> out(static_cast<std::size_t>(L.g.out_channels) * L.g.out_height * L.g.out_width, 1234.5f);
+  (fast ? rbd::kernels::conv2d_f32_fast : rbd::kernels::conv2d_f32)(L.g, L.in.data(), L.w.data(), L.b.data(),
+                                                                    out.data());
+  std::vector<std::uint32_t> bits(out.size());
+  std::memcpy(bits.data(), out.data(), out.size() * sizeof(float));
+  return bits;
+}
+
+TEST(FastConvF32, MatchesTheReferenceBitForBit) {
+  std::mt19937 rng(99);
+  for (int trial = 0; trial < 300; ++trial) {
+    std::uniform_int_distribution<std::uint32_t> ch(1, 9), k(1, 5), pad(0, 2), stride(1, 2), size(1, 30);
+    const std::uint32_t kk = k(rng), p = pad(rng);
+    const std::uint32_t h = std::max(size(rng), kk), w = std::max(size(rng), kk);
+    const LayerF32 L = random_layer_f32(rng, ch(rng), h, w, ch(rng), kk, trial % 4 == 0 ? stride(rng) : 1u, p,
+                                        trial % 3 == 0);
+    ASSERT_EQ(run_f32(L, true), run_f32(L, false))
+        << "layer " << trial << ": " << L.g.in_channels << "x" << h << "x" << w << " -> " << L.g.out_channels
+        << ", kernel " << kk << ", stride " << L.g.stride << ", padding " << p;
+  }
+  // The paper's layers, and the wide fallbacks.
+  const std::uint32_t shapes[][5] = {{3, 28, 28, 16, 0}, {16, 26, 26, 16, 0}, {32, 8, 8, 32, 1},
+                                     {32, 16, 16, 16, 1}, {16, 30, 30, 3, 0}, {2, 3, 200, 5, 0},
+                                     {2, 3, 700, 5, 1}};
+  for (const auto& s : shapes) {
+    for (bool specials : {false, true}) {
+      const LayerF32 L = random_layer_f32(rng, s[0], s[1], s[2], s[3], 3, 1, s[4], specials);
+      EXPECT_EQ(run_f32(L, true), run_f32(L, false)) << s[0] << "x" << s[1] << "x" << s[2] << " pad " << s[4];
     }
   }
 }

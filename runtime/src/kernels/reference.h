@@ -22,6 +22,9 @@ struct Conv2dGeometry {
 // out[o][y][x] = b[o] + sum_{c,ky,kx} w[o][c][ky][kx] * in[c][y*s+ky-p][x*s+kx-p] (zero outside),
 // summed in the order c, ky, kx.
 void conv2d_f32(const Conv2dGeometry& g, const float* in, const float* w, const float* b, float* out) noexcept;
+// The same result as conv2d_f32, bit for bit: each output summed in the same
+// order, with loops the compiler vectorises across outputs (fast_f32.cpp).
+void conv2d_f32_fast(const Conv2dGeometry& g, const float* in, const float* w, const float* b, float* out) noexcept;
 // out[o] = b[o] + sum_i w[o][i] in[i], summed in the order i.
 void dense_f32(std::uint32_t n_in, std::uint32_t n_out, const float* in, const float* w, const float* b,
                float* out) noexcept;
