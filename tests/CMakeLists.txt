@@ -157,7 +157,9 @@ if(RBD_BUILD_HOST_TOOLS)
     COMMAND ${CMAKE_COMMAND} -DSCHEMA=${CMAKE_SOURCE_DIR}/runtime/schema/rbd_model.fbs
             -DCOMMITTED=${CMAKE_SOURCE_DIR}/runtime/schema/rbd_model_generated.h -DOUT=${CMAKE_BINARY_DIR}/schema_check
             -P ${CMAKE_CURRENT_SOURCE_DIR}/model/check_generated_header.cmake)
-  set_tests_properties(model_tools_cli schema_generated_header_is_current PROPERTIES LABELS unit)
+  add_test(NAME shipped_models_verify
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/model/shipped_models_test.sh ${CMAKE_BINARY_DIR}/bin ${CMAKE_SOURCE_DIR}/models)
+  set_tests_properties(model_tools_cli schema_generated_header_is_current shipped_models_verify PROPERTIES LABELS unit)
   add_test(NAME datagen_cli
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/datagen/cli_test.sh $<TARGET_FILE:rbd-datagen>
             ${CMAKE_CURRENT_SOURCE_DIR}/datagen/check_with_numpy.py)
