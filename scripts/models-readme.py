@@ -96,7 +96,8 @@ Every model is made by one command, `./rbd reproduce --body NAME`, which runs:
 ./rbd eval --run runs/NAME-so3 --split test --horizon 30
 ```
 
-E is 2 for the prism and 1 for the other bodies. The shipped files were
+E is 2 for the prism and 1 for the other bodies; T defaults to 2 (`--threads`).
+Pass `--threads 1` to use the shipped five runs' thread count. The shipped files were
 exported with `--out models/NAME`. The prism model was trained with 2
 threads, as one run on its own (with `--epochs 100 --max-minutes 30`, whose
 best checkpoint is the end of epoch 2). The other five were trained with 1
