@@ -117,13 +117,12 @@ void conv_padded(const Conv2dGeometry& g, const float* in, const float* w, const
         for (std::uint32_t ky = 0; ky < K; ++ky) {
           for (std::uint32_t kx = 0; kx < K; ++kx) {
             const float wv = w_o[(c * K + ky) * K + kx];
-            const std::uint32_t x_lo = kx < P ? P - kx : 0u;
-            const std::int64_t x_end = std::int64_t{g.in_width} + P - kx;  // may be <= 0 for tiny inputs
-            const std::uint32_t x_hi =
-                x_end <= 0 ? 0u : (x_end < std::int64_t{g.out_width} ? static_cast<std::uint32_t>(x_end) : g.out_width);
-            if (x_lo >= x_hi) {
+            const ColumnRange cols = valid_columns(g, kx);
+            if (cols.lo >= cols.hi) {
               continue;
             }
+            const std::uint32_t x_lo = cols.lo;
+            const std::uint32_t x_hi = cols.hi;
             for (std::uint32_t r = 0; r < rows; ++r) {
               const std::uint32_t y = y0 + r + ky;  // input row + P
               if (y < P || y - P >= g.in_height) {

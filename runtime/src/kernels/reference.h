@@ -18,6 +18,19 @@ struct Conv2dGeometry {
   std::uint32_t kernel, stride, padding;
 };
 
+// The output columns [lo, hi) of a stride-1 convolution whose input column
+// x + kx - padding lies inside [0, in_width) (the fast kernels' padded path).
+struct ColumnRange {
+  std::uint32_t lo, hi;
+};
+inline ColumnRange valid_columns(const Conv2dGeometry& g, std::uint32_t kx) noexcept {
+  const std::uint32_t lo = kx < g.padding ? g.padding - kx : 0u;
+  const std::int64_t end = std::int64_t{g.in_width} + g.padding - kx;  // may be <= 0 for tiny inputs
+  const std::uint32_t hi =
+      end <= 0 ? 0u : (end < std::int64_t{g.out_width} ? static_cast<std::uint32_t>(end) : g.out_width);
+  return {lo, hi};
+}
+
 // ---- float32 ----
 // out[o][y][x] = b[o] + sum_{c,ky,kx} w[o][c][ky][kx] * in[c][y*s+ky-p][x*s+kx-p] (zero outside),
 // summed in the order c, ky, kx.
