@@ -24,6 +24,7 @@ add_library(rbd_runtime STATIC
   src/kernels/reference_i8.cpp
   src/kernels/fast_i8.cpp
   src/kernels/fast_f32.cpp
+  src/kernels/x86_avx512.cpp
 )
 add_library(rbd::runtime ALIAS rbd_runtime)
 target_include_directories(rbd_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -62,7 +62,7 @@ bool layer_i8(const schema::Layer* layer, const schema::Shape& in, std::int32_t 
   const schema::Shape& out = *layer->output_shape();
   if (const schema::Dense* d = layer->params_as_Dense(); d != nullptr && d->dequantize_scale() != nullptr) {
     // Float output (the verifier allows it on the encoder's last layer only; dst is 4-byte aligned).
-    kernels::dense_i8_to_f32(d->in_features(), d->out_features(), src, zp_in, d->weights_i8()->data(),
+    kernels::dense_i8_to_f32_fast(d->in_features(), d->out_features(), src, zp_in, d->weights_i8()->data(),
                              d->bias_i32()->data(), d->dequantize_scale()->data(),
                              static_cast<float*>(static_cast<void*>(dst)));
     return true;
@@ -72,12 +72,12 @@ bool layer_i8(const schema::Layer* layer, const schema::Shape& in, std::int32_t 
     case schema::LayerParams::Conv2d: {
       const schema::Conv2d* p = layer->params_as_Conv2d();
       kernels::conv2d_i8_fast(geometry(p, in, out), src, zp_in, p->weights_i8()->data(), p->bias_i32()->data(),
-                         p->multiplier()->data(), p->shift()->data(), zp_out, dst);
+                              p->multiplier()->data(), p->shift()->data(), zp_out, dst);
       return true;
     }
     case schema::LayerParams::Dense: {
       const schema::Dense* p = layer->params_as_Dense();
-      kernels::dense_i8(p->in_features(), p->out_features(), src, zp_in, p->weights_i8()->data(), p->bias_i32()->data(),
+      kernels::dense_i8_fast(p->in_features(), p->out_features(), src, zp_in, p->weights_i8()->data(), p->bias_i32()->data(),
                         p->multiplier()->data(), p->shift()->data(), zp_out, dst);
       return true;
     }
@@ -86,7 +86,7 @@ bool layer_i8(const schema::Layer* layer, const schema::Shape& in, std::int32_t 
       rearrange(layer, in, src, dst);
       return true;
     case schema::LayerParams::Activation: {
-      kernels::lookup_i8(out.channels() * out.height() * out.width(), layer->params_as_Activation()->table_i8()->data(),
+      kernels::lookup_i8_fast(out.channels() * out.height() * out.width(), layer->params_as_Activation()->table_i8()->data(),
                          self);
       return false;
     }

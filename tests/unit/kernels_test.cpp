@@ -64,8 +64,19 @@ Layer random_layer(std::mt19937& rng, std::uint32_t c_in, std::uint32_t h, std::
 
 std::vector<std::int8_t> run(const Layer& L, bool fast) {
   std::vector<std::int8_t> out(static_cast<std::size_t>(L.g.out_channels) * L.g.out_height * L.g.out_width, 0x55);
-  auto* f = fast ? &rbd::kernels::conv2d_i8_fast : &rbd::kernels::conv2d_i8;
+  auto* f = fast ? &rbd::kernels::conv2d_i8_portable : &rbd::kernels::conv2d_i8;
   f(L.g, L.in.data(), L.zp_in, L.w.data(), L.b.data(), L.multiplier.data(), L.shift.data(), L.zp_out, out.data());
+  return out;
+}
+
+// The AVX-512 kernel's output, or an empty vector when it declines the
+// layer (other CPU or target, stride, size).
+std::vector<std::int8_t> run_avx512(const Layer& L) {
+  std::vector<std::int8_t> out(static_cast<std::size_t>(L.g.out_channels) * L.g.out_height * L.g.out_width, 0x55);
+  if (!rbd::kernels::conv2d_i8_avx512(L.g, L.in.data(), L.zp_in, L.w.data(), L.b.data(), L.multiplier.data(),
+                                    L.shift.data(), L.zp_out, out.data())) {
+    out.clear();
+  }
   return out;
 }
 
@@ -113,6 +124,129 @@ TEST(FastConvI8, WideInputsTakeTheOtherPaths) {
       const Layer L = random_layer(rng, 2, 3, width, 5, 3, 1, pad, false);
       EXPECT_EQ(run(L, true), run(L, false)) << width << " wide, padding " << pad;
     }
+  }
+}
+
+// The AVX-512 kernels run where the CPU has AVX-512 with VNNI and VBMI (the reference
+// machine does); elsewhere these tests check that it declines every layer.
+TEST(Avx512ConvI8, MatchesTheReferenceOnRandomLayers) {
+  std::mt19937 rng(2027);
+  int taken = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    std::uniform_int_distribution<std::uint32_t> ch(1, 40), k(1, 4), pad(0, 2), size(1, 34);
+    const std::uint32_t kk = trial % 25 == 0 ? 5u : k(rng), p = pad(rng);  // 5 x 5 kernels go elsewhere
+    const std::uint32_t h = std::max(size(rng), kk), w = std::max(size(rng), kk);
+    const Layer L = random_layer(rng, ch(rng), h, w, ch(rng), kk, trial % 10 == 0 ? 2u : 1u, p, trial % 5 == 0);
+    const std::vector<std::int8_t> fast512 = run_avx512(L);
+    if (fast512.empty()) {
+      continue;
+    }
+    ++taken;
+    ASSERT_EQ(fast512, run(L, false)) << "layer " << trial << ": " << L.g.in_channels << "x" << h << "x" << w << " -> "
+                                   << L.g.out_channels << ", kernel " << kk << ", padding " << p;
+  }
+  if (rbd::kernels::avx512_available()) {
+    EXPECT_GT(taken, 250) << "the AVX-512 path should take most of these layers";
+  } else {
+    EXPECT_EQ(taken, 0);
+  }
+}
+
+TEST(Avx512ConvI8, MatchesTheReferenceOnThePaperLayersAndDeclinesStrides) {
+  struct Shape {
+    std::uint32_t c_in, h, w, c_out, pad;
+  };
+  const Shape shapes[] = {{3, 28, 28, 16, 0},  {16, 26, 26, 16, 0}, {16, 12, 12, 32, 0}, {32, 10, 10, 32, 0},
+                          {32, 8, 8, 32, 1},   {32, 16, 16, 16, 1}, {16, 32, 32, 16, 0}, {16, 30, 30, 3, 0}};
+  std::mt19937 rng(8);
+  for (const Shape& s : shapes) {
+    for (bool extreme : {false, true}) {
+      const Layer L = random_layer(rng, s.c_in, s.h, s.w, s.c_out, 3, 1, s.pad, extreme);
+      const std::vector<std::int8_t> fast512 = run_avx512(L);
+      EXPECT_EQ(fast512.empty(), !rbd::kernels::avx512_available()) << s.c_in << "x" << s.h << "x" << s.w;
+      if (!fast512.empty()) {
+        EXPECT_EQ(fast512, run(L, false)) << s.c_in << "x" << s.h << "x" << s.w << " pad " << s.pad
+                                        << (extreme ? " extreme" : "");
+      }
+    }
+  }
+  // Stride 2 and a layer larger than the kernel's stack buffers go elsewhere.
+  EXPECT_TRUE(run_avx512(random_layer(rng, 4, 12, 12, 4, 3, 2, 0, false)).empty());
+  EXPECT_TRUE(run_avx512(random_layer(rng, 64, 24, 24, 4, 3, 1, 0, false)).empty());
+}
+
+// Dense layers (both outputs) and activation tables, against the reference.
+TEST(Avx512DenseI8, MatchesTheReference) {
+  std::mt19937 rng(31);
+  std::uniform_int_distribution<int> i8(-128, 127), w8(-127, 127);
+  std::uniform_real_distribution<float> scale(1e-4f, 1.0f);
+  int taken = 0;
+  for (std::uint32_t n_in : {1u, 5u, 63u, 64u, 65u, 84u, 120u, 512u, 1024u, 1025u}) {
+    for (bool extreme : {false, true}) {
+      const std::uint32_t n_out = 1 + n_in % 13;
+      std::vector<std::int8_t> in(n_in), w(static_cast<std::size_t>(n_in) * n_out);
+      for (auto& v : in) v = static_cast<std::int8_t>(extreme ? (i8(rng) < 0 ? -128 : 127) : i8(rng));
+      for (auto& v : w) v = static_cast<std::int8_t>(extreme ? (w8(rng) < 0 ? -127 : 127) : w8(rng));
+      const std::int32_t zp_in = extreme ? (n_in % 2 ? 127 : -128) : i8(rng);
+      const std::int64_t headroom = std::int64_t{2147483647} - std::int64_t{n_in} * 127 * 255;
+      std::vector<std::int32_t> b(n_out), multiplier(n_out);
+      std::vector<std::uint8_t> shift(n_out);
+      std::vector<float> sc(n_out);
+      for (std::uint32_t o = 0; o < n_out; ++o) {
+        b[o] = static_cast<std::int32_t>(o % 2 ? headroom : -headroom);
+        multiplier[o] = (1 << 30) + static_cast<std::int32_t>(o) * 7919;
+        shift[o] = static_cast<std::uint8_t>(20 + o);
+        sc[o] = scale(rng);
+      }
+      const std::int32_t zp_out = i8(rng);
+      std::vector<std::int8_t> ref(n_out, 0x55), got(n_out, 0x55);
+      std::vector<float> ref_f(n_out, 1.5f), got_f(n_out, 1.5f);
+      rbd::kernels::dense_i8(n_in, n_out, in.data(), zp_in, w.data(), b.data(), multiplier.data(), shift.data(),
+                             zp_out, ref.data());
+      rbd::kernels::dense_i8_to_f32(n_in, n_out, in.data(), zp_in, w.data(), b.data(), sc.data(), ref_f.data());
+      const bool a = rbd::kernels::dense_i8_avx512(n_in, n_out, in.data(), zp_in, w.data(), b.data(),
+                                                   multiplier.data(), shift.data(), zp_out, got.data());
+      const bool f = rbd::kernels::dense_i8_to_f32_avx512(n_in, n_out, in.data(), zp_in, w.data(), b.data(),
+                                                          sc.data(), got_f.data());
+      ASSERT_EQ(a, f);
+      EXPECT_EQ(a, rbd::kernels::avx512_available() && n_in <= 1024u) << n_in << " inputs";
+      if (a) {
+        ++taken;
+        EXPECT_EQ(got, ref) << n_in << " inputs" << (extreme ? ", extreme" : "");
+        EXPECT_EQ(0, std::memcmp(got_f.data(), ref_f.data(), n_out * sizeof(float))) << n_in << " inputs";
+      }
+    }
+  }
+  EXPECT_EQ(taken, rbd::kernels::avx512_available() ? 18 : 0);
+}
+
+TEST(Avx512LookupI8, MatchesTheReference) {
+  std::mt19937 rng(32);
+  std::uniform_int_distribution<int> i8(-128, 127);
+  std::vector<std::int8_t> table(256);
+  for (auto& v : table) v = static_cast<std::int8_t>(i8(rng));
+  for (std::uint32_t n : {1u, 63u, 64u, 65u, 256u, 10816u}) {
+    std::vector<std::int8_t> x(n + 64);  // the bytes past n must not change
+    for (std::uint32_t i = 0; i < x.size(); ++i) x[i] = static_cast<std::int8_t>(i < 256 ? i - 128 : i8(rng));
+    std::vector<std::int8_t> ref = x, got = x;
+    rbd::kernels::lookup_i8(n, table.data(), ref.data());
+    const bool taken = rbd::kernels::lookup_i8_avx512(n, table.data(), got.data());
+    EXPECT_EQ(taken, rbd::kernels::avx512_available());
+    if (taken) {
+      EXPECT_EQ(got, ref) << n << " values";
+    }
+  }
+}
+
+// The dispatching kernel the network runs gives the reference's bits too.
+TEST(FastConvI8, DispatchMatchesTheReference) {
+  std::mt19937 rng(9);
+  for (int trial = 0; trial < 40; ++trial) {
+    const Layer L = random_layer(rng, 1 + trial % 17, 20, 18, 1 + trial % 7, 3, 1 + trial % 2, trial % 3, trial % 4 == 0);
+    std::vector<std::int8_t> out(static_cast<std::size_t>(L.g.out_channels) * L.g.out_height * L.g.out_width, 0x55);
+    rbd::kernels::conv2d_i8_fast(L.g, L.in.data(), L.zp_in, L.w.data(), L.b.data(), L.multiplier.data(),
+                                 L.shift.data(), L.zp_out, out.data());
+    ASSERT_EQ(out, run(L, false)) << "layer " << trial;
   }
 }
 

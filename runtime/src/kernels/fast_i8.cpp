@@ -181,6 +181,35 @@ void conv_padded(const Conv2dGeometry& g, const std::int8_t* in, std::int16_t zp
 void conv2d_i8_fast(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
                     const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
                     std::int32_t zp_out, std::int8_t* out) noexcept {
+  if (!conv2d_i8_avx512(g, in, zp_in, w, b, multiplier, shift, zp_out, out)) {
+    conv2d_i8_portable(g, in, zp_in, w, b, multiplier, shift, zp_out, out);
+  }
+}
+
+void dense_i8_fast(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,
+                   const std::int8_t* w, const std::int32_t* b, const std::int32_t* multiplier,
+                   const std::uint8_t* shift, std::int32_t zp_out, std::int8_t* out) noexcept {
+  if (!dense_i8_avx512(n_in, n_out, in, zp_in, w, b, multiplier, shift, zp_out, out)) {
+    dense_i8(n_in, n_out, in, zp_in, w, b, multiplier, shift, zp_out, out);
+  }
+}
+
+void dense_i8_to_f32_fast(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,
+                          const std::int8_t* w, const std::int32_t* b, const float* scale, float* out) noexcept {
+  if (!dense_i8_to_f32_avx512(n_in, n_out, in, zp_in, w, b, scale, out)) {
+    dense_i8_to_f32(n_in, n_out, in, zp_in, w, b, scale, out);
+  }
+}
+
+void lookup_i8_fast(std::uint32_t n, const std::int8_t* table, std::int8_t* x) noexcept {
+  if (!lookup_i8_avx512(n, table, x)) {
+    lookup_i8(n, table, x);
+  }
+}
+
+void conv2d_i8_portable(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
+                        const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
+                        std::int32_t zp_out, std::int8_t* out) noexcept {
   const std::int16_t zp = static_cast<std::int16_t>(zp_in);  // an int8 zero point
   if (g.stride == 1u && g.padding == 0u && g.in_width <= kGroupWords) {
     conv_unpadded(g, in, zp, w, b, multiplier, shift, zp_out, out);

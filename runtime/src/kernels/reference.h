@@ -72,11 +72,41 @@ void conv2d_i8(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_i
 void dense_i8(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
               const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift, std::int32_t zp_out,
               std::int8_t* out) noexcept;
-// The same result as conv2d_i8, bit for bit, with loops the compiler
-// vectorises (fast_i8.cpp says why any order gives the same integers).
+// The same result as conv2d_i8, bit for bit: conv2d_i8_avx512 where the
+// CPU has it and the layer fits, conv2d_i8_portable otherwise.
 void conv2d_i8_fast(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
                     const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
                     std::int32_t zp_out, std::int8_t* out) noexcept;
+// Loops the compiler vectorises for any target (fast_i8.cpp says why any
+// order gives the same integers).
+void conv2d_i8_portable(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
+                        const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
+                        std::int32_t zp_out, std::int8_t* out) noexcept;
+// x86-64 with AVX-512 F, VL, BW, DQ, VNNI and VBMI (x86_avx512.cpp):
+// avx512_available() is true when the CPU has them (CPUID, checked once).
+// Each *_avx512 kernel gives the reference's bits, or returns false without
+// writing when the CPU lacks the instructions or the layer is outside the
+// path (a convolution with stride other than 1, a kernel over 4 x 4, or
+// larger than its stack buffers; a dense layer over 1024 inputs). The
+// convolution uses about 27 KiB of stack.
+bool avx512_available() noexcept;
+bool conv2d_i8_avx512(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
+                      const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
+                      std::int32_t zp_out, std::int8_t* out) noexcept;
+bool dense_i8_avx512(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,
+                     const std::int8_t* w, const std::int32_t* b, const std::int32_t* multiplier,
+                     const std::uint8_t* shift, std::int32_t zp_out, std::int8_t* out) noexcept;
+bool dense_i8_to_f32_avx512(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,
+                            const std::int8_t* w, const std::int32_t* b, const float* scale, float* out) noexcept;
+bool lookup_i8_avx512(std::uint32_t n, const std::int8_t* table, std::int8_t* x) noexcept;
+// The kernels the network runs: the AVX-512 kernel where it applies, the
+// portable one otherwise (fast_i8.cpp).
+void dense_i8_fast(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,
+                   const std::int8_t* w, const std::int32_t* b, const std::int32_t* multiplier,
+                   const std::uint8_t* shift, std::int32_t zp_out, std::int8_t* out) noexcept;
+void dense_i8_to_f32_fast(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,
+                          const std::int8_t* w, const std::int32_t* b, const float* scale, float* out) noexcept;
+void lookup_i8_fast(std::uint32_t n, const std::int8_t* table, std::int8_t* x) noexcept;
 // Dense with a float32 output: out[o] = float(acc[o]) * scale[o].
 void dense_i8_to_f32(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,
                      const std::int8_t* w, const std::int32_t* b, const float* scale, float* out) noexcept;
