@@ -87,7 +87,8 @@ def main():
                "%.2f" % (PAPER_TEST[b][0] / min(PAPER_TEST[b][1], PAPER_TEST[b][2]))]
         print("| " + " | ".join(row) + " |")
         so3 = ev[("so3", "test")]
-        if so3 is not None:
+        # Reports of runs without a J or a rotation latent (hgn) hold null there.
+        if so3 is not None and so3["principal_moments"] and so3["latent_attitude_error_deg"]:
             pm = so3["principal_moments"]
             att = so3["latent_attitude_error_deg"]["encoder"]["mean"]
             moments.append((TITLES[b], pm["learned"], pm["true"], pm["max_rel_error"], att))

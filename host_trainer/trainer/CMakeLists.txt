@@ -1,6 +1,6 @@
 # The LibTorch trainer: models, losses, training loop, evaluation.
-# LibTorch code lives in four translation units (so3_torch, models, train,
-# eval); the public headers train.h / eval.h / dataset.h are
+# LibTorch code lives in five translation units (so3_torch, models, hgn,
+# train, eval); the public headers train.h / eval.h / dataset.h are
 # torch-free, so the command-line front ends and most tests compile fast.
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(nlohmann_json 3 REQUIRED)
@@ -12,6 +12,7 @@ add_library(rbd_trainer STATIC
   figures.cpp
   so3_torch.cpp
   models.cpp
+  hgn.cpp
   train.cpp
   distributed.cpp
   eval.cpp

@@ -87,8 +87,19 @@ EvalReport run_evaluation(const EvalOptions& o) {
   if (trajectories.empty()) throw std::runtime_error("split '" + o.split + "' is empty");
 
   const std::string checkpoint = o.run_dir + "/checkpoint_" + o.checkpoint + ".pt";
-  const auto model = load_model(config, checkpoint, device);
-  model->eval();
+  // hgn has no rotation latent: it predicts frames itself, and the scores
+  // of the latent space (attitude error, J, the per-frame autoencoder) do
+  // not exist for it.
+  const bool is_hgn = config.model == ModelKind::kHgn;
+  std::shared_ptr<SequenceModel> model;
+  std::shared_ptr<HgnModel> hgn;
+  if (is_hgn) {
+    hgn = load_hgn_model(config, checkpoint, device);
+    hgn->eval();
+  } else {
+    model = load_model(config, checkpoint, device);
+    model->eval();
+  }
   torch::NoGradGuard no_grad;
 
   const std::int64_t H = o.horizon;
@@ -111,15 +122,37 @@ EvalReport run_evaluation(const EvalOptions& o) {
     for (std::size_t i = i0; i < i1; ++i) starts.emplace_back(trajectories[i], 0);
     const std::int64_t B = static_cast<std::int64_t>(starts.size());
     const Tensor frames = load_frames(data, starts, n_frames, device);  // (B, H+2, 3, h, w)
-    const Tensor R_ae = model->encode(frames.flatten(0, 1)).view({B, n_frames, 3, 3});
-    // Autoregressive rollout from the two given frames; t = 1 .. H+1, scored from t = 2.
-    const Tensor R_pred = model->predict(R_ae.select(1, 0), R_ae.select(1, 1), H + 1).inertial_R_body.narrow(1, 1, H);
-    const Tensor pred = model->decode(R_pred.flatten(0, 1)).clamp(0.0, 1.0).view({B, H, 3, 28, 28});
     const Tensor target = frames.narrow(1, 2, H);
+    Tensor pred;        // frames t = 2 .. H+1 (B, H, 3, 28, 28), clamped to [0,1]
+    Tensor third_row;   // strip: autoencoder (t = 0 .. H+1), or hgn's decoded t = 0, 1
+    if (is_hgn) {
+      // The rollout from the posterior mean given frames 0 and 1: t = 0 .. H+1, scored from t = 2.
+      const Tensor rollout = hgn->rollout_frames(frames.select(1, 0), frames.select(1, 1), H + 1).clamp(0.0, 1.0);
+      pred = rollout.narrow(1, 2, H);
+      if (i0 == 0) third_row = rollout[0].narrow(0, 0, 2);
+    } else {
+      const Tensor R_ae = model->encode(frames.flatten(0, 1)).view({B, n_frames, 3, 3});
+      // Autoregressive rollout from the two given frames; t = 1 .. H+1, scored from t = 2.
+      const Tensor R_pred = model->predict(R_ae.select(1, 0), R_ae.select(1, 1), H + 1).inertial_R_body.narrow(1, 1, H);
+      pred = model->decode(R_pred.flatten(0, 1)).clamp(0.0, 1.0).view({B, H, 3, 28, 28});
+      const Tensor recon =
+          model->decode(R_ae.narrow(1, 2, H).flatten(0, 1)).clamp(0.0, 1.0).view({B, H, 3, 28, 28});
+      ae_sum += (recon - target).pow(2).mean({2, 3, 4}).sum().item<double>();
+      if (i0 == 0) third_row = model->decode(R_ae[0]);
+      // Latent attitudes against the truth.
+      const auto ae = to_matrices(R_ae);
+      const auto pr = to_matrices(R_pred);
+      latent_ae.insert(latent_ae.end(), ae.begin(), ae.end());
+      latent_pred.insert(latent_pred.end(), pr.begin(), pr.end());
+      for (const auto& [k, t0] : starts) {
+        for (std::int64_t t = 0; t < n_frames; ++t) {
+          const Eigen::Matrix3d R = quat_to_matrix_d(data.inertial_q_body(k, t));
+          truth_ae.push_back(R);
+          if (t >= 2) truth_pred.push_back(R);
+        }
+      }
+    }
     const Tensor mse = (pred - target).pow(2).mean({2, 3, 4}).to(torch::kCPU).to(torch::kFloat64).contiguous();
-    const Tensor recon =
-        model->decode(R_ae.narrow(1, 2, H).flatten(0, 1)).clamp(0.0, 1.0).view({B, H, 3, 28, 28});
-    ae_sum += (recon - target).pow(2).mean({2, 3, 4}).sum().item<double>();
     const double* m = mse.data_ptr<double>();
     for (std::int64_t b = 0; b < B; ++b) {
       double s = 0.0;
@@ -129,23 +162,11 @@ EvalReport run_evaluation(const EvalOptions& o) {
       }
       per_traj.push_back(s / static_cast<double>(H));
     }
-    // Latent attitudes against the truth.
-    const auto ae = to_matrices(R_ae);
-    const auto pr = to_matrices(R_pred);
-    latent_ae.insert(latent_ae.end(), ae.begin(), ae.end());
-    latent_pred.insert(latent_pred.end(), pr.begin(), pr.end());
-    for (const auto& [k, t0] : starts) {
-      for (std::int64_t t = 0; t < n_frames; ++t) {
-        const Eigen::Matrix3d R = quat_to_matrix_d(data.inertial_q_body(k, t));
-        truth_ae.push_back(R);
-        if (t >= 2) truth_pred.push_back(R);
-      }
-    }
     if (i0 == 0) {  // image strip of the first trajectory
       for (std::int64_t t : strip_t) {
         strip[0].push_back(to_rgb8(frames[0][t]));
         strip[1].push_back(t >= 2 ? to_rgb8(pred[0][t - 2]) : std::vector<std::uint8_t>());
-        strip[2].push_back(to_rgb8(model->decode(R_ae[0][t].unsqueeze(0)).squeeze(0)));
+        strip[2].push_back(t < third_row.size(0) ? to_rgb8(third_row[t]) : std::vector<std::uint8_t>());
       }
     }
     bar.update(static_cast<std::int64_t>(i1));
@@ -165,19 +186,28 @@ EvalReport run_evaluation(const EvalOptions& o) {
     r.per_step_mean_x1e3.push_back(mean * 1e3);
     r.per_step_std_x1e3.push_back(sd * 1e3);
   }
-  r.ae_pixel_mse_x1e3 = 1e3 * ae_sum / static_cast<double>(per_traj.size() * static_cast<std::size_t>(H));
-
-  const AttitudeAlignment alignment = align_attitudes(latent_ae, truth_ae);
-  r.latent_encoder_error_deg_mean = alignment.mean_rad * kRadToDeg;
-  r.latent_encoder_error_deg_max = alignment.max_rad * kRadToDeg;
-  const std::vector<double> pred_err = aligned_angle_errors(alignment, latent_pred, truth_pred);
-  r.latent_prediction_error_deg_mean.assign(static_cast<std::size_t>(H), 0.0);
-  for (std::size_t i = 0; i < pred_err.size(); ++i) {
-    r.latent_prediction_error_deg_mean[i % static_cast<std::size_t>(H)] += pred_err[i] * kRadToDeg / static_cast<double>(r.trajectories);
+  json autoencoder = nullptr, latent_error = nullptr, moments = nullptr;
+  if (!is_hgn) {
+    r.has_latent = true;
+    r.ae_pixel_mse_x1e3 = 1e3 * ae_sum / static_cast<double>(per_traj.size() * static_cast<std::size_t>(H));
+    autoencoder = r.ae_pixel_mse_x1e3;
+    const AttitudeAlignment alignment = align_attitudes(latent_ae, truth_ae);
+    r.latent_encoder_error_deg_mean = alignment.mean_rad * kRadToDeg;
+    r.latent_encoder_error_deg_max = alignment.max_rad * kRadToDeg;
+    const std::vector<double> pred_err = aligned_angle_errors(alignment, latent_pred, truth_pred);
+    r.latent_prediction_error_deg_mean.assign(static_cast<std::size_t>(H), 0.0);
+    for (std::size_t i = 0; i < pred_err.size(); ++i) {
+      r.latent_prediction_error_deg_mean[i % static_cast<std::size_t>(H)] +=
+          pred_err[i] * kRadToDeg / static_cast<double>(r.trajectories);
+    }
+    latent_error = {{"encoder", {{"mean", r.latent_encoder_error_deg_mean},
+                                 {"median", alignment.median_rad * kRadToDeg},
+                                 {"max", r.latent_encoder_error_deg_max}}},
+                    {"prediction_mean_per_step", r.latent_prediction_error_deg_mean},
+                    {"alignment", "latent ~ A truth C^T, least squares over all encoded frames of the split"}};
   }
 
-  json moments = nullptr;
-  const Tensor J_learned = model->inertia();
+  const Tensor J_learned = is_hgn ? Tensor() : model->inertia();
   if (J_learned.defined()) {
     r.has_inertia = true;
     const Tensor Jc = J_learned.detach().to(torch::kCPU).to(torch::kFloat64).contiguous();
@@ -211,15 +241,20 @@ EvalReport run_evaluation(const EvalOptions& o) {
   csv << "t,pixel_mse_x1e3_mean,pixel_mse_x1e3_std,latent_prediction_error_deg_mean\n";
   for (std::int64_t j = 0; j < H; ++j) {
     const auto u = static_cast<std::size_t>(j);
-    csv << steps[u] << "," << r.per_step_mean_x1e3[u] << "," << r.per_step_std_x1e3[u] << ","
-        << r.latent_prediction_error_deg_mean[u] << "\n";
+    csv << steps[u] << "," << r.per_step_mean_x1e3[u] << "," << r.per_step_std_x1e3[u] << ",";
+    if (r.has_latent) {
+      csv << r.latent_prediction_error_deg_mean[u] << "\n";
+    } else {
+      csv << "nan\n";  // no latent attitude (hgn); rbd-plot leaves non-finite points out
+    }
   }
   rbd::host::write_file_atomic(r.out_dir + "/per_step.csv", csv.str());
   write_error_plot_png(r.out_dir + "/per_step_mse.png", steps, r.per_step_mean_x1e3, r.per_step_std_x1e3,
                        config.json.at("model").get<std::string>() + " model, " + o.split + " split (" +
                            std::to_string(r.trajectories) + " trajectories): pixel MSE x1e3, mean +- std",
                        "pixel MSE x1e3");
-  write_image_strip_png(r.out_dir + "/strip.png", strip, {"truth", "predicted", "autoenc."}, 28, 28, 3);
+  write_image_strip_png(r.out_dir + "/strip.png", strip, {"truth", "predicted", is_hgn ? "decoded" : "autoenc."}, 28, 28,
+                        3);
 
   json step_json = {{"t", steps}, {"mean", r.per_step_mean_x1e3}, {"std", r.per_step_std_x1e3}};
   json strip_json = strip_t;
@@ -233,14 +268,9 @@ EvalReport run_evaluation(const EvalOptions& o) {
       {"data", data_dir},
       {"pixel_mse_x1e3", {{"mean", r.pixel_mse_x1e3_mean}, {"std", r.pixel_mse_x1e3_std}}},
       {"per_step_pixel_mse_x1e3", step_json},
-      {"autoencoder_pixel_mse_x1e3", r.ae_pixel_mse_x1e3},
+      {"autoencoder_pixel_mse_x1e3", autoencoder},
       {"principal_moments", moments},
-      {"latent_attitude_error_deg",
-       {{"encoder", {{"mean", r.latent_encoder_error_deg_mean},
-                     {"median", alignment.median_rad * kRadToDeg},
-                     {"max", r.latent_encoder_error_deg_max}}},
-        {"prediction_mean_per_step", r.latent_prediction_error_deg_mean},
-        {"alignment", "latent ~ A truth C^T, least squares over all encoded frames of the split"}}},
+      {"latent_attitude_error_deg", latent_error},
       {"strip_frames", strip_json},
       {"definition", "docs/evaluation.md"}};
   const std::string text = report.dump(2) + "\n";
@@ -251,10 +281,15 @@ EvalReport run_evaluation(const EvalOptions& o) {
               config.json.at("model").get<std::string>().c_str(), o.split.c_str(),
               static_cast<long long>(r.trajectories), static_cast<long long>(H), static_cast<long long>(H + 1));
   std::printf("  pixel MSE x1e3 (prediction):     %.3f +- %.3f\n", r.pixel_mse_x1e3_mean, r.pixel_mse_x1e3_std);
-  std::printf("  pixel MSE x1e3 (autoencoder):    %.3f\n", r.ae_pixel_mse_x1e3);
-  std::printf("  latent attitude error (encoder): mean %.2f deg, max %.2f deg; prediction at t=%lld: %.2f deg\n",
-              r.latent_encoder_error_deg_mean, r.latent_encoder_error_deg_max, static_cast<long long>(H + 1),
-              r.latent_prediction_error_deg_mean.back());
+  if (r.has_latent) {
+    std::printf("  pixel MSE x1e3 (autoencoder):    %.3f\n", r.ae_pixel_mse_x1e3);
+    std::printf("  latent attitude error (encoder): mean %.2f deg, max %.2f deg; prediction at t=%lld: %.2f deg\n",
+                r.latent_encoder_error_deg_mean, r.latent_encoder_error_deg_max, static_cast<long long>(H + 1),
+                r.latent_prediction_error_deg_mean.back());
+  } else {
+    std::printf("  autoencoder error, latent attitude error, principal moments: not defined for hgn\n"
+                "    (its latent is not a rotation, it has no J, and its encoder takes two frames; null in report.json)\n");
+  }
   if (r.has_inertia) {
     std::printf("  principal moments (normalised):  learned %.4f %.4f %.4f | true %.4f %.4f %.4f | max rel. error %.3f\n",
                 r.learned_moments[0], r.learned_moments[1], r.learned_moments[2], r.true_moments[0], r.true_moments[1],

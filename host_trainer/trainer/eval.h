@@ -1,7 +1,8 @@
 // Evaluation of a trained run (docs/evaluation.md): autoregressive
 // prediction from the first two frames of every trajectory of a split, pixel
 // MSE per step and per trajectory, figures, the learned J against the true
-// one, and the latent attitude error. Torch-free interface.
+// one, and the latent attitude error (the last two and the autoencoder error
+// only for models with a rotation latent: not hgn). Torch-free interface.
 #pragma once
 
 #include <array>
@@ -31,12 +32,13 @@ struct EvalReport {
   std::int64_t trajectories = 0;
   double pixel_mse_x1e3_mean = 0.0, pixel_mse_x1e3_std = 0.0;
   std::vector<double> per_step_mean_x1e3, per_step_std_x1e3;  // t = 2 .. horizon + 1
-  double ae_pixel_mse_x1e3 = 0.0;                             // reconstruction, same frames
+  bool has_latent = false;                                    // so3, lstm, node; false: hgn
+  double ae_pixel_mse_x1e3 = 0.0;                             // reconstruction, same frames (has_latent)
   bool has_inertia = false;
   std::array<double, 3> learned_moments{}, true_moments{}, moments_rel_error{};
   double moments_max_rel_error = 0.0;
   double latent_encoder_error_deg_mean = 0.0, latent_encoder_error_deg_max = 0.0;
-  std::vector<double> latent_prediction_error_deg_mean;       // t = 2 .. horizon + 1
+  std::vector<double> latent_prediction_error_deg_mean;       // t = 2 .. horizon + 1 (has_latent; else empty)
   std::string out_dir;
 };
 

@@ -15,7 +15,8 @@ int main(int argc, char** argv) {
       "Evaluate a run (docs/evaluation.md): every model gets the first two frames of each trajectory\n"
       "of the split and predicts frames 2 .. horizon+1 autoregressively. Prints and writes the average\n"
       "pixel MSE x1e3 (mean +- std over trajectories), per-step errors (CSV, PNG), an image strip, the\n"
-      "learned J's normalised principal moments against the true ones, and the latent attitude error."};
+      "learned J's normalised principal moments against the true ones, and the latent attitude error\n"
+      "(these two and the autoencoder error are not defined for hgn runs)."};
   app.add_option("--run", o.run_dir, "run directory written by rbd-train")->required();
   app.add_option("--split", o.split, "train | val | test")->check(CLI::IsMember({"train", "val", "test"}))->capture_default_str();
   app.add_option("--horizon", o.horizon, "predicted frames scored")->capture_default_str();

@@ -16,7 +16,8 @@ ModelKind parse_model_kind(const std::string& name) {
   if (name == "so3") return ModelKind::kSo3;
   if (name == "lstm") return ModelKind::kLstm;
   if (name == "node") return ModelKind::kNode;
-  throw std::runtime_error("unknown model '" + name + "' (expected so3, lstm or node)");
+  if (name == "hgn") return ModelKind::kHgn;
+  throw std::runtime_error("unknown model '" + name + "' (expected so3, lstm, node or hgn)");
 }
 
 std::string model_kind_name(ModelKind kind) {
@@ -24,6 +25,7 @@ std::string model_kind_name(ModelKind kind) {
     case ModelKind::kSo3: return "so3";
     case ModelKind::kLstm: return "lstm";
     case ModelKind::kNode: return "node";
+    case ModelKind::kHgn: return "hgn";
   }
   return "?";
 }
@@ -220,6 +222,7 @@ std::shared_ptr<SequenceModel> make_model(ModelKind kind, double dt, std::int64_
     case ModelKind::kSo3: return std::make_shared<So3Model>(dt, substeps);
     case ModelKind::kLstm: return std::make_shared<LstmModel>(dt, substeps);
     case ModelKind::kNode: return std::make_shared<NodeModel>(dt, substeps);
+    case ModelKind::kHgn: throw std::runtime_error("make_model: hgn has no SO(3) latent; it is an HgnModel (hgn.h)");
   }
   throw std::runtime_error("make_model: bad kind");
 }
@@ -276,6 +279,8 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const Loss
     t.latent_pi = torch::zeros({}, windows.options());
   }
   t.total = weights.ae * t.ae + weights.dyn * t.dyn + weights.latent_r * t.latent_r + weights.latent_pi * t.latent_pi;
+  t.recon = torch::zeros({}, windows.options());
+  t.kl = torch::zeros({}, windows.options());
   return t;
 }
 

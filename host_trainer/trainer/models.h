@@ -6,6 +6,7 @@
 //         RK4 on (q, Pi) with the learned J (Lie-Poisson + quaternion kinematics);
 //   lstm  3-layer LSTM (hidden 50) on the 6-d latent (e1, e2);
 //   node  neural ODE: an ELU MLP on (latent, latent velocity), RK4 at dt.
+// The fourth baseline, hgn, has a latent of its own and lives in hgn.h.
 // Every model is given the first two frames of a sequence and predicts the
 // latent rotations of frames 1 .. n autoregressively (docs/training.md).
 #pragma once
@@ -19,8 +20,8 @@
 
 namespace rbd::trainer {
 
-enum class ModelKind { kSo3, kLstm, kNode };
-ModelKind parse_model_kind(const std::string& name);  // "so3" | "lstm" | "node"; throws otherwise
+enum class ModelKind { kSo3, kLstm, kNode, kHgn };
+ModelKind parse_model_kind(const std::string& name);  // "so3" | "lstm" | "node" | "hgn"; throws otherwise
 std::string model_kind_name(ModelKind kind);
 
 // 28x28 RGB in [0,1] (N, 3, 28, 28) -> z in R^6 (N, 6). REFERENCE-NOTES "Network".
@@ -99,6 +100,7 @@ class SequenceModel : public torch::nn::Module {
   Decoder decoder_{nullptr};
 };
 
+// so3, lstm or node; hgn is not a SequenceModel (hgn.h) and is refused.
 std::shared_ptr<SequenceModel> make_model(ModelKind kind, double dt, std::int64_t substeps);
 
 struct LossWeights {
@@ -110,6 +112,7 @@ struct LossWeights {
 
 struct LossTerms {
   torch::Tensor ae, dyn, latent_r, latent_pi, total;  // scalars
+  torch::Tensor recon, kl;                            // hgn's terms (hgn.h); zero for the others
 };
 
 // The paper's losses (section 3.5) on a batch of windows (B, L, 3, H, W) in

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "dataset.h"
+#include "hgn.h"
 #include "models.h"
 
 namespace rbd::trainer {
@@ -29,9 +30,13 @@ RunConfig read_run_config(const std::string& run_dir);
 
 torch::Device parse_device(const std::string& name);  // cpu | cuda (checked available)
 
-// The model of a run with the weights of `checkpoint_path`, on `device`.
+// The model of a run with the weights of `checkpoint_path`, on `device`:
+// so3, lstm or node (load_model; an hgn run is refused with a message), or
+// hgn (load_hgn_model; other runs are refused).
 std::shared_ptr<SequenceModel> load_model(const RunConfig& config, const std::string& checkpoint_path,
                                           const torch::Device& device);
+std::shared_ptr<HgnModel> load_hgn_model(const RunConfig& config, const std::string& checkpoint_path,
+                                         const torch::Device& device);
 
 // Frames t0 .. t0+count-1 of each (trajectory, t0), as float (B, count, 3, H, W)
 // in [0,1] on `device`.

@@ -15,6 +15,7 @@
 #include "atomic_output.h"
 #include "dataset.h"
 #include "distributed.h"
+#include "hgn.h"
 #include "models.h"
 #include "progress.h"
 #include "run_io.h"
@@ -58,16 +59,37 @@ RunConfig read_run_config(const std::string& run_dir) {
   return c;
 }
 
-std::shared_ptr<SequenceModel> load_model(const RunConfig& config, const std::string& checkpoint_path,
-                                          const torch::Device& device) {
+namespace {
+
+void load_weights(torch::nn::Module& model, const std::string& checkpoint_path, const torch::Device& device) {
   if (!fs::exists(checkpoint_path)) throw std::runtime_error(checkpoint_path + ": missing checkpoint");
-  auto model = make_model(config.model, config.dt, config.substeps);
   torch::serialize::InputArchive archive;
   archive.load_from(checkpoint_path, device);
   torch::serialize::InputArchive model_archive;
   archive.read("model", model_archive);
-  model->load(model_archive);
-  model->to(device);
+  model.load(model_archive);
+  model.to(device);
+}
+
+}  // namespace
+
+std::shared_ptr<SequenceModel> load_model(const RunConfig& config, const std::string& checkpoint_path,
+                                          const torch::Device& device) {
+  if (config.model == ModelKind::kHgn) {
+    throw std::runtime_error(checkpoint_path + ": an hgn run has no SO(3) encoder/decoder (load it as an HgnModel)");
+  }
+  auto model = make_model(config.model, config.dt, config.substeps);
+  load_weights(*model, checkpoint_path, device);
+  return model;
+}
+
+std::shared_ptr<HgnModel> load_hgn_model(const RunConfig& config, const std::string& checkpoint_path,
+                                         const torch::Device& device) {
+  if (config.model != ModelKind::kHgn) {
+    throw std::runtime_error(checkpoint_path + ": not an hgn run (model " + model_kind_name(config.model) + ")");
+  }
+  auto model = std::make_shared<HgnModel>(config.dt, config.substeps);
+  load_weights(*model, checkpoint_path, device);
   return model;
 }
 
@@ -103,35 +125,62 @@ LossWeights preset_weights(const std::string& preset) {
   throw std::runtime_error("--loss-preset must be all, dyn, dyn-ae or dyn-latent, got '" + preset + "'");
 }
 
+// Sums of total, ae, dyn, latent_r, latent_pi, recon, kl (in this order).
+constexpr int kTerms = 7;
+
 struct Accumulator {
-  double sums[5] = {0, 0, 0, 0, 0};
+  double sums[kTerms] = {0, 0, 0, 0, 0, 0, 0};
   double count = 0;
   void add(const LossTerms& t, double n) {
-    const Tensor v = torch::stack({t.total, t.ae, t.dyn, t.latent_r, t.latent_pi}).detach().to(torch::kCPU).to(torch::kFloat64);
-    for (int i = 0; i < 5; ++i) sums[i] += n * v[i].item<double>();
+    const Tensor v = torch::stack({t.total, t.ae, t.dyn, t.latent_r, t.latent_pi, t.recon, t.kl})
+                         .detach().to(torch::kCPU).to(torch::kFloat64);
+    for (int i = 0; i < kTerms; ++i) sums[i] += n * v[i].item<double>();
     count += n;
   }
   void add(const Accumulator& other) {
-    for (int i = 0; i < 5; ++i) sums[i] += other.sums[i];
+    for (int i = 0; i < kTerms; ++i) sums[i] += other.sums[i];
     count += other.count;
   }
   // Sums over the ranks of a process group.
   void all_reduce(ProcessGroup& group) {
     if (!group.distributed()) return;
-    Tensor v = torch::tensor({sums[0], sums[1], sums[2], sums[3], sums[4], count}, torch::kFloat64);
+    std::vector<double> values(sums, sums + kTerms);
+    values.push_back(count);
+    Tensor v = torch::tensor(values, torch::kFloat64);
     group.all_reduce_sum(v);
-    for (int i = 0; i < 5; ++i) sums[i] = v[i].item<double>();
-    count = v[5].item<double>();
+    for (int i = 0; i < kTerms; ++i) sums[i] = v[i].item<double>();
+    count = v[kTerms].item<double>();
   }
   EpochLosses mean() const {
     const double c = count > 0 ? count : 1.0;
-    return {sums[0] / c, sums[1] / c, sums[2] / c, sums[3] / c, sums[4] / c};
+    return {sums[0] / c, sums[1] / c, sums[2] / c, sums[3] / c, sums[4] / c, sums[5] / c, sums[6] / c};
   }
 };
 
-json losses_json(const EpochLosses& l) {
+// hgn has its own loss (hgn.h): its records hold its own terms.
+json losses_json(const EpochLosses& l, ModelKind kind) {
+  if (kind == ModelKind::kHgn) return {{"total", l.total}, {"recon", l.recon}, {"kl", l.kl}, {"dyn", l.dyn}};
   return {{"total", l.total}, {"ae", l.ae}, {"dyn", l.dyn}, {"latent_r", l.latent_r}, {"latent_pi", l.latent_pi}};
 }
+
+// The model being trained: so3, lstm or node with the paper's losses
+// (compute_losses), or hgn with its own (HgnModel::forward_window).
+struct Trainee {
+  std::shared_ptr<SequenceModel> sequence;
+  std::shared_ptr<HgnModel> hgn;
+
+  Trainee(ModelKind kind, double dt, std::int64_t substeps) {
+    if (kind == ModelKind::kHgn) {
+      hgn = std::make_shared<HgnModel>(dt, substeps);
+    } else {
+      sequence = make_model(kind, dt, substeps);
+    }
+  }
+  torch::nn::Module& module() { return hgn ? static_cast<torch::nn::Module&>(*hgn) : *sequence; }
+  LossTerms losses(const Tensor& windows, const LossWeights& w) {
+    return hgn ? hgn->forward_window(windows) : compute_losses(*sequence, windows, w);
+  }
+};
 
 struct Position {
   std::int64_t epoch = 0;           // completed epochs
@@ -141,7 +190,7 @@ struct Position {
   std::int64_t skipped = 0;         // batches of this epoch skipped for a non-finite loss
 };
 
-std::string checkpoint_bytes(SequenceModel& model, torch::optim::Adam& optimizer, const Position& pos) {
+std::string checkpoint_bytes(torch::nn::Module& model, torch::optim::Adam& optimizer, const Position& pos) {
   torch::serialize::OutputArchive archive;
   torch::serialize::OutputArchive model_archive;
   model.save(model_archive);
@@ -152,7 +201,7 @@ std::string checkpoint_bytes(SequenceModel& model, torch::optim::Adam& optimizer
   archive.write("epoch", torch::tensor(pos.epoch, torch::kInt64));
   archive.write("batch_in_epoch", torch::tensor(pos.batch_in_epoch, torch::kInt64));
   archive.write("best_val_dyn", torch::tensor(pos.best_val_dyn, torch::kFloat64));
-  std::vector<double> partial(pos.partial.sums, pos.partial.sums + 5);
+  std::vector<double> partial(pos.partial.sums, pos.partial.sums + kTerms);
   partial.push_back(pos.partial.count);
   partial.push_back(static_cast<double>(pos.skipped));
   archive.write("partial_epoch_sums", torch::tensor(partial, torch::kFloat64));
@@ -162,7 +211,7 @@ std::string checkpoint_bytes(SequenceModel& model, torch::optim::Adam& optimizer
   return out.str();
 }
 
-Position load_checkpoint(const std::string& path, SequenceModel& model, torch::optim::Adam& optimizer,
+Position load_checkpoint(const std::string& path, torch::nn::Module& model, torch::optim::Adam& optimizer,
                          const torch::Device& device) {
   if (!fs::exists(path)) throw std::runtime_error(path + ": missing, nothing to resume");
   torch::serialize::InputArchive archive;
@@ -182,16 +231,20 @@ Position load_checkpoint(const std::string& path, SequenceModel& model, torch::o
   pos.epoch = read("epoch").item<std::int64_t>();
   pos.batch_in_epoch = read("batch_in_epoch").item<std::int64_t>();
   pos.best_val_dyn = read("best_val_dyn").item<double>();
+  // Sums of the terms, the window count and the skipped batches; checkpoints
+  // written before recon and kl existed hold 5 sums.
   const Tensor partial = read("partial_epoch_sums");
-  for (int i = 0; i < 5; ++i) pos.partial.sums[i] = partial[i].item<double>();
-  pos.partial.count = partial[5].item<double>();
-  pos.skipped = static_cast<std::int64_t>(partial[6].item<double>());
+  const int terms = static_cast<int>(partial.numel()) - 2;
+  if (terms != 5 && terms != kTerms) throw std::runtime_error(path + ": partial_epoch_sums has an unknown layout");
+  for (int i = 0; i < terms; ++i) pos.partial.sums[i] = partial[i].item<double>();
+  pos.partial.count = partial[terms].item<double>();
+  pos.skipped = static_cast<std::int64_t>(partial[terms + 1].item<double>());
   at::Generator generator = torch::globalContext().defaultGenerator(torch::kCPU);  // a handle: shares the state
   generator.set_state(read("torch_cpu_rng_state"));
   return pos;
 }
 
-json make_config_json(const TrainOptions& o, const Dataset& data, const LossWeights& w, const std::string& preset) {
+json make_config_json(const TrainOptions& o, const Dataset& data, const json& loss_weights, const std::string& preset) {
   const DatasetMeta& m = data.meta();
   return {{"format", "rbd-run"},
           {"version", 1},
@@ -215,7 +268,7 @@ json make_config_json(const TrainOptions& o, const Dataset& data, const LossWeig
           {"seed", o.seed},
           {"substeps", o.substeps},
           {"loss_preset", preset},
-          {"loss_weights", {{"ae", w.ae}, {"dyn", w.dyn}, {"latent_r", w.latent_r}, {"latent_pi", w.latent_pi}}},
+          {"loss_weights", loss_weights},
           {"epochs", o.epochs},
           {"optimizer", "adam"},
           {"best_checkpoint_metric", "val dyn"}};
@@ -268,7 +321,7 @@ std::string fmt(const char* f, double v) {
 
 // Validation losses; each rank of the group scores a contiguous share of the
 // windows and the sums are added up.
-EpochLosses validate(SequenceModel& model, const Dataset& data, const std::vector<Window>& all_windows,
+EpochLosses validate(Trainee& model, const Dataset& data, const std::vector<Window>& all_windows,
                      std::int64_t seq_len, std::int64_t batch, const LossWeights& weights,
                      const torch::Device& device, ProcessGroup& group) {
   const std::size_t n = all_windows.size(), W = static_cast<std::size_t>(group.world_size());
@@ -276,12 +329,12 @@ EpochLosses validate(SequenceModel& model, const Dataset& data, const std::vecto
   const std::vector<Window> windows(all_windows.begin() + static_cast<std::ptrdiff_t>(n * r / W),
                                     all_windows.begin() + static_cast<std::ptrdiff_t>(n * (r + 1) / W));
   torch::NoGradGuard no_grad;
-  model.eval();
+  model.module().eval();
   Accumulator acc;
   for (std::size_t i = 0; i < windows.size(); i += static_cast<std::size_t>(batch)) {
     const std::vector<Window> part(windows.begin() + static_cast<std::ptrdiff_t>(i),
                                    windows.begin() + static_cast<std::ptrdiff_t>(std::min(windows.size(), i + static_cast<std::size_t>(batch))));
-    acc.add(compute_losses(model, load_frames(data, part, seq_len, device), weights), static_cast<double>(part.size()));
+    acc.add(model.losses(load_frames(data, part, seq_len, device), weights), static_cast<double>(part.size()));
   }
   acc.all_reduce(group);
   return acc.mean();
@@ -345,17 +398,30 @@ TrainSummary run_training(const TrainOptions& o) {
     throw std::runtime_error("--micro-batches must be in [1, --batch]");
   }
 
-  const std::string preset = o.loss_preset.empty() ? (kind == ModelKind::kSo3 ? "all" : "dyn-ae") : o.loss_preset;
-  LossWeights w = preset_weights(preset);
-  if (o.w_ae >= 0) w.ae = o.w_ae;
-  if (o.w_dyn >= 0) w.dyn = o.w_dyn;
-  if (o.w_latent_r >= 0) w.latent_r = o.w_latent_r;
-  if (o.w_latent_pi >= 0) w.latent_pi = o.w_latent_pi;
-  if (kind != ModelKind::kSo3 && (w.latent_r != 0.0 || w.latent_pi != 0.0)) {
-    throw std::runtime_error("--model " + o.model +
-                             ": the latent losses need the so3 model; use --loss-preset dyn or dyn-ae (default)");
+  std::string preset;
+  LossWeights w;
+  json loss_weights;
+  if (kind == ModelKind::kHgn) {
+    if (!o.loss_preset.empty() || o.w_ae >= 0 || o.w_dyn >= 0 || o.w_latent_r >= 0 || o.w_latent_pi >= 0) {
+      throw std::runtime_error("--model hgn has its own loss (reconstruction + beta KL, docs/training.md): "
+                               "--loss-preset and --w-ae/--w-dyn/--w-latent-r/--w-latent-pi do not apply to it");
+    }
+    preset = "hgn";
+    loss_weights = {{"recon", 1.0}, {"kl", kHgnKlWeight}};
+  } else {
+    preset = o.loss_preset.empty() ? (kind == ModelKind::kSo3 ? "all" : "dyn-ae") : o.loss_preset;
+    w = preset_weights(preset);
+    if (o.w_ae >= 0) w.ae = o.w_ae;
+    if (o.w_dyn >= 0) w.dyn = o.w_dyn;
+    if (o.w_latent_r >= 0) w.latent_r = o.w_latent_r;
+    if (o.w_latent_pi >= 0) w.latent_pi = o.w_latent_pi;
+    if (kind != ModelKind::kSo3 && (w.latent_r != 0.0 || w.latent_pi != 0.0)) {
+      throw std::runtime_error("--model " + o.model +
+                               ": the latent losses need the so3 model; use --loss-preset dyn or dyn-ae (default)");
+    }
+    if (!(w.ae + w.dyn + w.latent_r + w.latent_pi > 0.0)) throw std::runtime_error("all loss weights are zero");
+    loss_weights = {{"ae", w.ae}, {"dyn", w.dyn}, {"latent_r", w.latent_r}, {"latent_pi", w.latent_pi}};
   }
-  if (!(w.ae + w.dyn + w.latent_r + w.latent_pi > 0.0)) throw std::runtime_error("all loss weights are zero");
 
   const torch::Device device = parse_device(o.device);
   if (o.threads > 0) torch::set_num_threads(o.threads);
@@ -385,7 +451,7 @@ TrainSummary run_training(const TrainOptions& o) {
   const std::string config_path = run + "/config.json", split_path = run + "/split.json";
   const std::string last_path = run + "/checkpoint_last.pt", best_path = run + "/checkpoint_best.pt";
   const std::string metrics_path = run + "/metrics.jsonl";
-  json config = make_config_json(o, data, w, preset);
+  json config = make_config_json(o, data, loss_weights, preset);
   Split split;
   if (o.resume) {
     const RunConfig old = read_run_config(run);
@@ -414,15 +480,16 @@ TrainSummary run_training(const TrainOptions& o) {
 
   // Model and optimiser; the initial weights depend on the seed alone.
   torch::manual_seed(o.seed);
-  auto model = make_model(kind, meta.dt, o.substeps);
-  model->to(device);
-  torch::optim::Adam optimizer(model->parameters(), torch::optim::AdamOptions(o.lr).weight_decay(o.weight_decay));
+  Trainee trainee(kind, meta.dt, o.substeps);
+  torch::nn::Module& model = trainee.module();
+  model.to(device);
+  torch::optim::Adam optimizer(model.parameters(), torch::optim::AdamOptions(o.lr).weight_decay(o.weight_decay));
   Position pos;
   if (o.resume) {
-    pos = load_checkpoint(last_path, *model, optimizer, device);
+    pos = load_checkpoint(last_path, model, optimizer, device);
     if (writer) rewrite_metrics_up_to(metrics_path, pos.epoch);
   }
-  check_ranks_agree(*model, group, o.resume ? "the resumed model" : "the initial model");
+  check_ranks_agree(model, group, o.resume ? "the resumed model" : "the initial model");
 
   // Windows: every start in the training trajectories; validation windows do
   // not overlap.
@@ -459,11 +526,11 @@ TrainSummary run_training(const TrainOptions& o) {
     const double minutes = std::chrono::duration<double>(std::chrono::steady_clock::now() - call_start).count() / 60.0;
     return minutes >= o.max_minutes;
   };
-  auto params = model->parameters();
+  auto params = model.parameters();
   auto last_checkpoint_time = std::chrono::steady_clock::now();
   auto write_last_checkpoint = [&] {
     if (!writer) return;
-    rbd::host::write_file_atomic(last_path, checkpoint_bytes(*model, optimizer, pos));
+    rbd::host::write_file_atomic(last_path, checkpoint_bytes(model, optimizer, pos));
     last_checkpoint_time = std::chrono::steady_clock::now();
   };
   std::int64_t bad_in_a_row = 0;
@@ -478,7 +545,7 @@ TrainSummary run_training(const TrainOptions& o) {
                                n_batches);
     const auto epoch_start = std::chrono::steady_clock::now();
     double epoch_windows = 0.0;
-    model->train();
+    model.train();
     bool interrupted = false;
     for (std::int64_t b = pos.batch_in_epoch; b < n_batches; ++b) {
       const std::int64_t g0 = b * global_batch, g1 = std::min(n_windows, g0 + global_batch);
@@ -494,7 +561,7 @@ TrainSummary run_training(const TrainOptions& o) {
           part.push_back(train_windows[static_cast<std::size_t>(order[static_cast<std::size_t>(i)])]);
         }
         const Tensor frames = load_frames(data, part, o.seq_len, device);
-        const LossTerms terms = compute_losses(*model, frames, w);
+        const LossTerms terms = trainee.losses(frames, w);
         good = std::isfinite(terms.total.item<double>());
         if (!good) break;
         // The step's loss is the mean over all its windows, on every rank.
@@ -518,14 +585,14 @@ TrainSummary run_training(const TrainOptions& o) {
           p.mutable_grad().copy_(flat.narrow(0, offset, n).view_as(p));
           offset += n;
         }
-        Tensor figures = torch::tensor({step.sums[0], step.sums[1], step.sums[2], step.sums[3], step.sums[4],
-                                        step.count, good ? 0.0 : 1.0, writer && time_is_up() ? 1.0 : 0.0},
-                                       torch::kFloat64);
+        std::vector<double> values(step.sums, step.sums + kTerms);
+        values.insert(values.end(), {step.count, good ? 0.0 : 1.0, writer && time_is_up() ? 1.0 : 0.0});
+        Tensor figures = torch::tensor(values, torch::kFloat64);
         group.all_reduce_sum(figures);
-        for (int i = 0; i < 5; ++i) step.sums[i] = figures[i].item<double>();
-        step.count = figures[5].item<double>();
-        good = figures[6].item<double>() == 0.0;
-        stop_requested = figures[7].item<double>() > 0.0;
+        for (int i = 0; i < kTerms; ++i) step.sums[i] = figures[i].item<double>();
+        step.count = figures[kTerms].item<double>();
+        good = figures[kTerms + 1].item<double>() == 0.0;
+        stop_requested = figures[kTerms + 2].item<double>() > 0.0;
       } else {
         stop_requested = time_is_up();
       }
@@ -537,10 +604,10 @@ TrainSummary run_training(const TrainOptions& o) {
           pos.partial.add(step);
         }
       }
-      broadcast_buffers(*model, group);
+      broadcast_buffers(model, group);
       if (!o.step_log.empty()) {
         append_line(o.step_log, "epoch " + std::to_string(pos.epoch + 1) + " batch " + std::to_string(b + 1) +
-                                    (good ? "" : " skipped") + " model fnv1a64:" + fmt_hex(model_hash(*model)));
+                                    (good ? "" : " skipped") + " model fnv1a64:" + fmt_hex(model_hash(model)));
       }
       if (good) {
         bad_in_a_row = 0;
@@ -567,8 +634,12 @@ TrainSummary run_training(const TrainOptions& o) {
       const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - epoch_start).count();
       if (progress) {
         const EpochLosses m = pos.partial.mean();
-        bar.update(b + 1, "loss " + fmt("%.4g", m.total) + " (ae " + fmt("%.3g", m.ae) + " dyn " + fmt("%.3g", m.dyn) +
-                              " R " + fmt("%.3g", m.latent_r) + " Pi " + fmt("%.3g", m.latent_pi) + ") " +
+        const std::string terms =
+            kind == ModelKind::kHgn
+                ? "recon " + fmt("%.3g", m.recon) + " kl " + fmt("%.3g", m.kl) + " dyn " + fmt("%.3g", m.dyn)
+                : "ae " + fmt("%.3g", m.ae) + " dyn " + fmt("%.3g", m.dyn) + " R " + fmt("%.3g", m.latent_r) +
+                      " Pi " + fmt("%.3g", m.latent_pi);
+        bar.update(b + 1, "loss " + fmt("%.4g", m.total) + " (" + terms + ") " +
                               fmt("%.1f", epoch_windows / std::max(secs, 1e-9)) + " windows/s");
       }
       if (b + 1 < n_batches && stop_requested) {
@@ -597,12 +668,12 @@ TrainSummary run_training(const TrainOptions& o) {
                                ": the loss was not finite in every batch; try a smaller --lr or more --substeps");
     }
     const EpochLosses train_losses = pos.partial.mean();
-    const EpochLosses val_losses = validate(*model, data, val_windows, o.seq_len, o.batch, w, device, group);
+    const EpochLosses val_losses = validate(trainee, data, val_windows, o.seq_len, o.batch, w, device, group);
     const bool is_best = val_losses.dyn < pos.best_val_dyn;
     const double windows_per_s = epoch_windows / std::max(train_seconds, 1e-9);
     json line = {{"epoch", pos.epoch + 1},
-                 {"train", losses_json(train_losses)},
-                 {"val", losses_json(val_losses)},
+                 {"train", losses_json(train_losses, kind)},
+                 {"val", losses_json(val_losses, kind)},
                  {"lr", o.lr},
                  {"windows_per_s", windows_per_s},
                  {"train_seconds", train_seconds},
@@ -611,7 +682,7 @@ TrainSummary run_training(const TrainOptions& o) {
                  {"threads", torch::get_num_threads()},
                  {"device", o.device}};
     if (kind == ModelKind::kSo3) {
-      const Tensor J = model->inertia().detach().to(torch::kCPU).to(torch::kFloat64);
+      const Tensor J = trainee.sequence->inertia().detach().to(torch::kCPU).to(torch::kFloat64);
       const Tensor ev = std::get<0>(torch::linalg::eigh(J, "L"));
       line["J_principal_moments"] = {ev[0].item<double>() / ev[2].item<double>(),
                                      ev[1].item<double>() / ev[2].item<double>(), 1.0};
@@ -624,7 +695,7 @@ TrainSummary run_training(const TrainOptions& o) {
     pos.skipped = 0;
     if (is_best) pos.best_val_dyn = val_losses.dyn;
     if (writer) {
-      const std::string bytes = checkpoint_bytes(*model, optimizer, pos);
+      const std::string bytes = checkpoint_bytes(model, optimizer, pos);
       if (is_best) rbd::host::write_file_atomic(best_path, bytes);
       rbd::host::write_file_atomic(last_path, bytes);
     }
@@ -661,7 +732,13 @@ TrainSummary run_training(const TrainOptions& o) {
 std::map<std::string, std::vector<float>> read_checkpoint_tensors(const std::string& checkpoint_path) {
   const fs::path run_dir = fs::path(checkpoint_path).parent_path();
   const RunConfig config = read_run_config(run_dir.empty() ? "." : run_dir.string());
-  const auto model = load_model(config, checkpoint_path, torch::Device(torch::kCPU));
+  const torch::Device cpu(torch::kCPU);
+  std::shared_ptr<torch::nn::Module> model;
+  if (config.model == ModelKind::kHgn) {
+    model = load_hgn_model(config, checkpoint_path, cpu);
+  } else {
+    model = load_model(config, checkpoint_path, cpu);
+  }
   std::map<std::string, std::vector<float>> out;
   auto put = [&](const std::string& name, const Tensor& t) {
     const Tensor c = t.detach().to(torch::kCPU).to(torch::kFloat32).contiguous();

@@ -19,7 +19,7 @@ namespace rbd::trainer {
 
 struct TrainOptions {
   std::string data_dir;
-  std::string model = "so3";        // so3 | lstm | node
+  std::string model = "so3";        // so3 | lstm | node | hgn
   std::string out_dir;
   std::int64_t epochs = 100;
   double max_minutes = 0.0;         // 0: no limit
@@ -32,10 +32,11 @@ struct TrainOptions {
   std::string device = "cpu";       // cpu | cuda
   std::uint64_t seed = 0;
   bool resume = false;
-  std::string loss_preset;          // all | dyn | dyn-ae | dyn-latent; empty: all (so3), dyn-ae (baselines)
+  std::string loss_preset;          // all | dyn | dyn-ae | dyn-latent; empty: all (so3), dyn-ae (lstm, node);
+                                    // hgn has its own loss and takes none
   // Explicit weights override the preset; negative means "from the preset".
   double w_ae = -1.0, w_dyn = -1.0, w_latent_r = -1.0, w_latent_pi = -1.0;
-  std::int64_t substeps = 1;        // RK4 steps per dt (so3, node)
+  std::int64_t substeps = 1;        // integration steps per dt (so3, node: RK4; hgn: leapfrog)
   // checkpoint_last.pt is also written inside an epoch once this many minutes
   // have passed since the last write (0: after every batch), so that a killed
   // process loses at most this much work.
@@ -79,6 +80,7 @@ void group_options_from_environment(GroupOptions* options);
 
 struct EpochLosses {
   double total = 0, ae = 0, dyn = 0, latent_r = 0, latent_pi = 0;
+  double recon = 0, kl = 0;  // hgn
 };
 
 struct TrainSummary {

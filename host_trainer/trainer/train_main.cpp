@@ -1,4 +1,4 @@
-// rbd-train: train the paper's model (so3) or a baseline (lstm, node) on a
+// rbd-train: train the paper's model (so3) or a baseline (lstm, node, hgn) on a
 // dataset. docs/training.md.
 #include <CLI/CLI.hpp>
 
@@ -16,9 +16,12 @@ int main(int argc, char** argv) {
       "  so3   the paper's model: image -> SO(3) encoder, learned inertia J, Lie-Poisson RK4, decoder\n"
       "  lstm  LSTM baseline on the same encoder/decoder\n"
       "  node  neural-ODE baseline on the same encoder/decoder\n"
+      "  hgn   Hamiltonian Generative Network baseline (its own VAE latent, learned H, leapfrog)\n"
       "Writes <out>/config.json, split.json, checkpoint_{last,best}.pt, metrics.jsonl."};
   app.add_option("--data", o.data_dir, "dataset directory (data/NAME, written by rbd-datagen)")->required();
-  app.add_option("--model", o.model, "so3 | lstm | node")->check(CLI::IsMember({"so3", "lstm", "node"}))->capture_default_str();
+  app.add_option("--model", o.model, "so3 | lstm | node | hgn")
+      ->check(CLI::IsMember({"so3", "lstm", "node", "hgn"}))
+      ->capture_default_str();
   app.add_option("--out", o.out_dir, "run directory (runs/NAME)")->required();
   app.add_option("--epochs", o.epochs, "train until this many epochs are complete")->capture_default_str();
   app.add_option("--max-minutes", o.max_minutes,
@@ -34,13 +37,15 @@ int main(int argc, char** argv) {
   app.add_option("--seed", o.seed, "seed of the split, the initial weights and the shuffles")->capture_default_str();
   app.add_flag("--resume", o.resume, "continue the run in --out exactly where it stopped");
   app.add_option("--loss-preset", o.loss_preset,
-                 "all | dyn | dyn-ae | dyn-latent (the paper's ablations); default all for so3, dyn-ae for baselines")
+                 "all | dyn | dyn-ae | dyn-latent (the paper's ablations); default all for so3, dyn-ae for lstm/node; "
+                 "not for hgn")
       ->check(CLI::IsMember({"all", "dyn", "dyn-ae", "dyn-latent"}));
   app.add_option("--w-ae", o.w_ae, "weight of L_ae (overrides the preset)");
   app.add_option("--w-dyn", o.w_dyn, "weight of L_dyn (overrides the preset)");
   app.add_option("--w-latent-r", o.w_latent_r, "weight of L_latent,R (overrides the preset; so3 only)");
   app.add_option("--w-latent-pi", o.w_latent_pi, "weight of L_latent,Pi (overrides the preset; so3 only)");
-  app.add_option("--substeps", o.substeps, "RK4 steps per frame interval dt (so3, node)")->capture_default_str();
+  app.add_option("--substeps", o.substeps, "integration steps per frame interval dt (so3, node: RK4; hgn: leapfrog)")
+      ->capture_default_str();
   app.add_option("--checkpoint-minutes", o.checkpoint_minutes,
                  "also write checkpoint_last.pt inside an epoch every this many minutes (0: every batch)")
       ->capture_default_str();
