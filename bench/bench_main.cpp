@@ -479,12 +479,12 @@ int main(int argc, char** argv) {
     const double mac_scalar = static_cast<double>(kMacLength) / (med("mac/int8_scalar") * 1e-9);
     const double mac_vec = static_cast<double>(kMacLength) / (med("mac/int8_runtime_flags") * 1e-9);
     std::printf("\nMACs per frame and achieved rate (median CPU time)\n");
+    auto rate = [&](std::uint64_t macs, const std::string& name) {
+      const double ns = med(name);
+      return ns > 0 ? static_cast<double>(macs) / (ns * 1e-9) : 0.0;  // 0: not measured (filtered out)
+    };
     for (auto& c : cases) {
       const rbd::Model& m = c->rt->model;
-      auto rate = [&](std::uint64_t macs, const std::string& name) {
-        const double ns = med(name);
-        return ns > 0 ? static_cast<double>(macs) / (ns * 1e-9) : 0.0;  // 0: not measured (filtered out)
-      };
       const double enc_rate = rate(m.encoder.macs, "runtime/" + c->label + "/encode");
       const double dec_rate = rate(m.decoder.macs, "runtime/" + c->label + "/decode");
       std::printf("%-11s encoder %8llu MACs %7.1f MMAC/s   decoder %8llu MACs %7.1f MMAC/s", c->label.c_str(),
@@ -509,10 +509,8 @@ int main(int argc, char** argv) {
       j["runtime"][c->label] = e;
     }
     {
-      const double torch_enc_rate =
-          static_cast<double>(cases[1]->rt->model.encoder.macs) / (med("libtorch/f32/encode") * 1e-9);
-      const double torch_dec_rate =
-          static_cast<double>(cases[1]->rt->model.decoder.macs) / (med("libtorch/f32/decode") * 1e-9);
+      const double torch_enc_rate = rate(cases[1]->rt->model.encoder.macs, "libtorch/f32/encode");
+      const double torch_dec_rate = rate(cases[1]->rt->model.decoder.macs, "libtorch/f32/decode");
       std::printf("libtorch    encoder %7.1f MMAC/s   decoder %7.1f MMAC/s (the same MAC counts)\n",
                   torch_enc_rate / 1e6, torch_dec_rate / 1e6);
       j["libtorch"]["encoder_mac_per_s"] = torch_enc_rate;
