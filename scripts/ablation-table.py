@@ -14,19 +14,11 @@ Missing files show as "n/a".
 Usage: scripts/ablation-table.py [--root DIR]
 """
 import argparse
-import json
 import os
 import re
 
-BODIES = ["prism", "cube", "prism-nonuniform", "cube-nonuniform", "calipso", "cloudsat"]
-TITLES = {
-    "prism": "Uniform prism",
-    "cube": "Uniform cube",
-    "prism-nonuniform": "Non-uniform prism",
-    "cube-nonuniform": "Non-uniform cube",
-    "calipso": "CALIPSO",
-    "cloudsat": "CloudSat",
-}
+from result_files import BODIES, TITLES, cell, load, mse
+
 PRESETS = ["all", "dyn", "dyn-ae", "dyn-latent"]
 PRESET_TITLES = ["L_total", "L_dyn", "L_dyn + L_ae", "L_dyn + L_latent"]
 # The paper's Table 1, test column, x1e3: ours and HGN.
@@ -47,25 +39,6 @@ PAPER_ABLATION = {
     "calipso": (1.19, 1.85, 1.62, 0.54),
     "cloudsat": (1.56, 1.39, 1.40, 0.28),
 }
-
-
-def load(path):
-    try:
-        with open(path) as f:
-            return json.load(f)
-    except (OSError, ValueError):
-        return None
-
-
-def mse(d):
-    return None if d is None else (d["pixel_mse_x1e3"]["mean"], d["pixel_mse_x1e3"]["std"])
-
-
-def cell(v, bold=False):
-    if v is None:
-        return "n/a"
-    s = "%.2f ± %.2f" % v
-    return "**%s**" % s if bold else s
 
 
 def throughput(run_dir):

@@ -11,18 +11,10 @@ baselines on test. Missing files show as "n/a".
 Usage: scripts/results-table.py [--root DIR]
 """
 import argparse
-import json
 import os
 
-BODIES = ["prism", "cube", "prism-nonuniform", "cube-nonuniform", "calipso", "cloudsat"]
-TITLES = {
-    "prism": "Uniform prism",
-    "cube": "Uniform cube",
-    "prism-nonuniform": "Non-uniform prism",
-    "cube-nonuniform": "Non-uniform cube",
-    "calipso": "CALIPSO",
-    "cloudsat": "CloudSat",
-}
+from result_files import BODIES, TITLES, cell, load, mse
+
 # The paper's Table 1, test column, x1e3 (ours, LSTM, Neural ODE).
 PAPER_TEST = {
     "prism": (2.71, 3.47, 4.00),
@@ -32,25 +24,6 @@ PAPER_TEST = {
     "calipso": (0.87, 0.65, 0.71),
     "cloudsat": (0.65, 0.93, 0.66),
 }
-
-
-def load(path):
-    try:
-        with open(path) as f:
-            return json.load(f)
-    except (OSError, ValueError):
-        return None
-
-
-def mse(d):
-    return None if d is None else (d["pixel_mse_x1e3"]["mean"], d["pixel_mse_x1e3"]["std"])
-
-
-def cell(v, bold=False):
-    if v is None:
-        return "n/a"
-    s = "%.2f ± %.2f" % v
-    return "**%s**" % s if bold else s
 
 
 def main():

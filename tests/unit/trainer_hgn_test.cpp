@@ -24,6 +24,7 @@
 #include "hgn.h"
 #include "run_io.h"
 #include "train.h"
+#include "trainer_run_fixture.h"
 #include "trainer_test_data.h"
 
 namespace {
@@ -138,24 +139,12 @@ TEST(HgnDynamics, GradientsReachTheHamiltonianThroughTheIntegrator) {
   EXPECT_EQ(hamiltonian_params, 7);  // 3 convolutions (weight, bias) and the linear layer (weight)
 }
 
-class HgnRuns : public ::testing::Test {
+class HgnRuns : public rbd_test::TrainerRunTest {
  protected:
-  void SetUp() override {
-    root_ = (fs::temp_directory_path() / ("rbd_hgn_runs_" + std::to_string(::getpid()) + "_" +
-                                          ::testing::UnitTest::GetInstance()->current_test_info()->name()))
-                .string();
-    fs::remove_all(root_);
-    fs::create_directories(root_);
-  }
-  void TearDown() override { fs::remove_all(root_); }
-
+  HgnRuns() : TrainerRunTest("rbd_hgn_runs_") {}
   tr::TrainOptions options(const std::string& data, const std::string& run) const {
-    tr::TrainOptions o;
-    o.data_dir = data;
-    o.out_dir = run;
+    tr::TrainOptions o = TrainerRunTest::options(data, run);
     o.model = "hgn";
-    o.threads = 1;
-    o.progress = false;
     return o;
   }
   // Runs a command line; its exit status.
@@ -163,7 +152,6 @@ class HgnRuns : public ::testing::Test {
     const int status = std::system(command.c_str());
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
-  std::string root_;
 };
 
 TEST_F(HgnRuns, LossFallsOnTinyDatasetAndPredictsFrames) {

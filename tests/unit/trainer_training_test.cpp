@@ -23,32 +23,16 @@
 
 #include "eval.h"
 #include "train.h"
+#include "trainer_run_fixture.h"
 #include "trainer_test_data.h"
 
 namespace {
 namespace fs = std::filesystem;
 namespace tr = rbd::trainer;
 
-class TinyRuns : public ::testing::Test {
+class TinyRuns : public rbd_test::TrainerRunTest {
  protected:
-  void SetUp() override {
-    root_ = (fs::temp_directory_path() / ("rbd_trainer_runs_" + std::to_string(::getpid()) + "_" +
-                                          ::testing::UnitTest::GetInstance()->current_test_info()->name()))
-                .string();
-    fs::remove_all(root_);
-    fs::create_directories(root_);
-  }
-  void TearDown() override { fs::remove_all(root_); }
-
-  tr::TrainOptions options(const std::string& data, const std::string& run) const {
-    tr::TrainOptions o;
-    o.data_dir = data;
-    o.out_dir = run;
-    o.threads = 1;  // bitwise reproducible and friendly to parallel ctest
-    o.progress = false;
-    return o;
-  }
-  std::string root_;
+  TinyRuns() : TrainerRunTest("rbd_trainer_runs_") {}
 };
 
 TEST_F(TinyRuns, So3OverfitsTinyDatasetAndEvaluates) {
