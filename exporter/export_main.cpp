@@ -136,6 +136,12 @@ int main(int argc, char** argv) {
     if (cfg.model != rbd::trainer::ModelKind::kSo3) {
       throw std::runtime_error(run_dir + ": only so3 runs can be exported (the runtime predicts with the learned J)");
     }
+    const std::string diagnostic = cfg.json.value("diagnostic", std::string());
+    if (!diagnostic.empty()) {
+      throw std::runtime_error(run_dir + ": a diagnostic run (--diagnostic " + diagnostic +
+                               ", trained against the true attitudes) is a reference curve, not a model: "
+                               "it is not exported");
+    }
     const std::string ckpt = run_dir + "/checkpoint_" + checkpoint + ".pt";
     auto model = rbd::trainer::load_model(cfg, ckpt, torch::kCPU);
     model->eval();

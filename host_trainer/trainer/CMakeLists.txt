@@ -16,6 +16,8 @@ add_library(rbd_trainer STATIC
   train.cpp
   distributed.cpp
   eval.cpp
+  learning_curve.cpp
+  schedule.cpp
 )
 add_library(rbd::trainer ALIAS rbd_trainer)
 target_include_directories(rbd_trainer PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -15,6 +15,7 @@
 #include "atomic_output.h"
 #include "dataset.h"
 #include "figures.h"
+#include "learning_curve.h"
 #include "progress.h"
 #include "run_io.h"
 
@@ -29,17 +30,6 @@ using rbd::host::normalized_principal_moments;
 using rbd::host::quat_to_matrix_d;
 
 namespace {
-
-std::vector<Eigen::Matrix3d> to_matrices(const Tensor& R) {  // (..., 3, 3)
-  const Tensor c = R.detach().to(torch::kCPU).to(torch::kFloat64).reshape({-1, 9}).contiguous();
-  std::vector<Eigen::Matrix3d> out(static_cast<std::size_t>(c.size(0)));
-  const double* p = c.data_ptr<double>();
-  for (std::size_t i = 0; i < out.size(); ++i) {
-    for (int r = 0; r < 3; ++r)
-      for (int k = 0; k < 3; ++k) out[i](r, k) = p[9 * i + 3 * static_cast<std::size_t>(r) + static_cast<std::size_t>(k)];
-  }
-  return out;
-}
 
 std::vector<std::uint8_t> to_rgb8(const Tensor& image) {  // (3, H, W) in [0,1]
   const Tensor c = (image.detach().to(torch::kCPU).clamp(0.0, 1.0) * 255.0).round().to(torch::kUInt8).permute({1, 2, 0}).contiguous();

@@ -152,6 +152,8 @@ LossTerms HgnModel::forward_window(const Tensor& windows) {
   t.ae = torch::zeros({}, windows.options());
   t.latent_r = torch::zeros({}, windows.options());
   t.latent_pi = torch::zeros({}, windows.options());
+  t.spread = torch::zeros({}, windows.options());
+  t.rotate = torch::zeros({}, windows.options());
   return t;
 }
 

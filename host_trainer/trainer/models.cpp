@@ -3,6 +3,7 @@
 #include <torch/nn/functional.h>
 #include <torch/torch.h>
 
+#include <cmath>
 #include <stdexcept>
 #include <vector>
 
@@ -243,7 +244,20 @@ Tensor term(double weight, Fn fn) {
 
 }  // namespace
 
-LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const LossWeights& weights) {
+Tensor rotation_about_z(const Tensor& phi) {
+  const Tensor c = torch::cos(phi), s = torch::sin(phi), z = torch::zeros_like(phi), o = torch::ones_like(phi);
+  return torch::stack({c, -s, z, s, c, z, z, z, o}, -1).view({-1, 3, 3});
+}
+
+Tensor rotate_images_about_camera_axis(const Tensor& images, const Tensor& phi) {
+  const Tensor c = torch::cos(phi), s = torch::sin(phi), z = torch::zeros_like(phi);
+  const Tensor affine = torch::stack({c, -s, z, s, c, z}, -1).view({-1, 2, 3}).to(images.dtype());
+  const Tensor grid = F::affine_grid(affine, images.sizes(), /*align_corners=*/false);
+  return F::grid_sample(images, grid,
+                        F::GridSampleFuncOptions().mode(torch::kBilinear).padding_mode(torch::kZeros).align_corners(false));
+}
+
+LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const LossWeights& weights, bool report_unused) {
   TORCH_CHECK(windows.dim() == 5 && windows.size(1) >= 3, "compute_losses: expected (B, L>=3, 3, H, W), got ",
               windows.sizes());
   const std::int64_t B = windows.size(0);
@@ -254,8 +268,11 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const Loss
   const Tensor targets_dyn = windows.narrow(1, 1, L - 1);
 
   LossTerms t;
-  t.ae = term(weights.ae, [&] { return (model.decode(R_ae.flatten(0, 1)) - frames).pow(2).mean(); });
-  t.dyn = term(weights.dyn, [&] {
+  const Tensor unused = torch::zeros({}, windows.options());
+  t.ae = !report_unused && weights.ae == 0.0
+             ? unused
+             : term(weights.ae, [&] { return (model.decode(R_ae.flatten(0, 1)) - frames).pow(2).mean(); });
+  t.dyn = !report_unused && weights.dyn == 0.0 ? unused : term(weights.dyn, [&] {
     return (model.decode(dyn.inertial_R_body.flatten(0, 1)) - targets_dyn.flatten(0, 1)).pow(2).mean();
   });
   if (model.kind() == ModelKind::kSo3) {
@@ -278,7 +295,17 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const Loss
     t.latent_r = torch::zeros({}, windows.options());
     t.latent_pi = torch::zeros({}, windows.options());
   }
-  t.total = weights.ae * t.ae + weights.dyn * t.dyn + weights.latent_r * t.latent_r + weights.latent_pi * t.latent_pi;
+  t.spread = term(weights.spread, [&] { return R_ae.flatten(0, 1).mean(0).pow(2).sum(); });
+  if (weights.rotate != 0.0) {
+    const Tensor phi = (torch::rand({B * L}, windows.options()) * 2.0 - 1.0) * M_PI;
+    const Tensor turned = model.encode(rotate_images_about_camera_axis(frames, phi));
+    const Tensor expected = torch::matmul(rotation_about_z(phi), R_ae.flatten(0, 1));
+    t.rotate = (turned - expected).pow(2).sum({-2, -1}).mean();
+  } else {
+    t.rotate = torch::zeros({}, windows.options());  // reported only when used: it costs an encoder pass
+  }
+  t.total = weights.ae * t.ae + weights.dyn * t.dyn + weights.latent_r * t.latent_r + weights.latent_pi * t.latent_pi +
+            weights.spread * t.spread + weights.rotate * t.rotate;
   t.recon = torch::zeros({}, windows.options());
   t.kl = torch::zeros({}, windows.options());
   return t;

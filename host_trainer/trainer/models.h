@@ -108,10 +108,12 @@ struct LossWeights {
   double dyn = 1.0;
   double latent_r = 1.0;
   double latent_pi = 1.0;
+  double spread = 0.0;
+  double rotate = 0.0;
 };
 
 struct LossTerms {
-  torch::Tensor ae, dyn, latent_r, latent_pi, total;  // scalars
+  torch::Tensor ae, dyn, latent_r, latent_pi, spread, rotate, total;  // scalars
   torch::Tensor recon, kl;                            // hgn's terms (hgn.h); zero for the others
 };
 
@@ -121,8 +123,31 @@ struct LossTerms {
 //   dyn       mean pixel MSE of decode(R_dyn_i) vs x_i, i = 1 .. L-1;
 //   latent_r  mean ||I - R_ae_i^T R_dyn_i||_F^2, i = 1 .. L-1;
 //   latent_pi mean ||(Pi_ae_i - Pi_dyn_i) dt||^2, i = 1 .. L-2, with
-//             Pi_ae_i = J log(R_ae_i^T R_ae_{i+1}) / dt (so3 only).
+//             Pi_ae_i = J log(R_ae_i^T R_ae_{i+1}) / dt (so3 only);
+//   spread    ||mean of R_ae over the batch's frames||_F^2: 0 for attitudes
+//             spread evenly over SO(3) (E[R] = 0 under the Haar measure), 3
+//             for a constant encoder; a prior against collapse (any model);
+//   rotate    mean ||encode(rot_phi x) - R_z(phi) encode(x)||_F^2 over the
+//             window's frames, phi uniform in [-pi, pi) (torch's generator):
+//             turning the image about its centre turns the scene about the
+//             camera axis (inertial z), exact for the geometry, approximate
+//             for the shading (the light is off axis). It ties the latent's
+//             inertial frame to the camera across attitudes far apart.
 // Terms with weight 0 are computed without gradient (reported only).
-LossTerms compute_losses(SequenceModel& model, const torch::Tensor& windows, const LossWeights& weights);
+// Images (N, 3, H, W) turned about their centre so that they show the scene
+// after the rotation R_z(phi) about the camera axis (image right = inertial
+// +x, image down = inertial -y, docs/datasets.md): out(p) = in(M p) with
+// M = [[cos, -sin], [sin, cos]] in (right, down) coordinates; bilinear, zero
+// (black) outside.
+torch::Tensor rotate_images_about_camera_axis(const torch::Tensor& images, const torch::Tensor& phi);
+
+// R_z(phi), (N) -> (N, 3, 3).
+torch::Tensor rotation_about_z(const torch::Tensor& phi);
+
+// With report_unused false, the decoder terms (ae, dyn) of weight 0 are not
+// computed at all (reported as 0): a stage that trains the encoder alone
+// then runs no decoder.
+LossTerms compute_losses(SequenceModel& model, const torch::Tensor& windows, const LossWeights& weights,
+                         bool report_unused = true);
 
 }  // namespace rbd::trainer

@@ -16,9 +16,11 @@
 #include "dataset.h"
 #include "distributed.h"
 #include "hgn.h"
+#include "learning_curve.h"
 #include "models.h"
 #include "progress.h"
 #include "run_io.h"
+#include "schedule.h"
 
 namespace rbd::trainer {
 namespace fs = std::filesystem;
@@ -125,14 +127,14 @@ LossWeights preset_weights(const std::string& preset) {
   throw std::runtime_error("--loss-preset must be all, dyn, dyn-ae or dyn-latent, got '" + preset + "'");
 }
 
-// Sums of total, ae, dyn, latent_r, latent_pi, recon, kl (in this order).
-constexpr int kTerms = 7;
+// Sums of total, ae, dyn, latent_r, latent_pi, recon, kl, spread, rotate (in this order).
+constexpr int kTerms = 9;
 
 struct Accumulator {
-  double sums[kTerms] = {0, 0, 0, 0, 0, 0, 0};
+  double sums[kTerms] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
   double count = 0;
   void add(const LossTerms& t, double n) {
-    const Tensor v = torch::stack({t.total, t.ae, t.dyn, t.latent_r, t.latent_pi, t.recon, t.kl})
+    const Tensor v = torch::stack({t.total, t.ae, t.dyn, t.latent_r, t.latent_pi, t.recon, t.kl, t.spread, t.rotate})
                          .detach().to(torch::kCPU).to(torch::kFloat64);
     for (int i = 0; i < kTerms; ++i) sums[i] += n * v[i].item<double>();
     count += n;
@@ -153,14 +155,15 @@ struct Accumulator {
   }
   EpochLosses mean() const {
     const double c = count > 0 ? count : 1.0;
-    return {sums[0] / c, sums[1] / c, sums[2] / c, sums[3] / c, sums[4] / c, sums[5] / c, sums[6] / c};
+    return {sums[0] / c, sums[1] / c, sums[2] / c, sums[3] / c, sums[4] / c, sums[5] / c, sums[6] / c, sums[7] / c, sums[8] / c};
   }
 };
 
 // hgn has its own loss (hgn.h): its records hold its own terms.
 json losses_json(const EpochLosses& l, ModelKind kind) {
   if (kind == ModelKind::kHgn) return {{"total", l.total}, {"recon", l.recon}, {"kl", l.kl}, {"dyn", l.dyn}};
-  return {{"total", l.total}, {"ae", l.ae}, {"dyn", l.dyn}, {"latent_r", l.latent_r}, {"latent_pi", l.latent_pi}};
+  return {{"total", l.total}, {"ae", l.ae},   {"dyn", l.dyn}, {"latent_r", l.latent_r}, {"latent_pi", l.latent_pi},
+          {"spread", l.spread}, {"rotate", l.rotate}};
 }
 
 // The model being trained: so3, lstm or node with the paper's losses
@@ -168,8 +171,9 @@ json losses_json(const EpochLosses& l, ModelKind kind) {
 struct Trainee {
   std::shared_ptr<SequenceModel> sequence;
   std::shared_ptr<HgnModel> hgn;
+  Diagnostic diagnostic = Diagnostic::kNone;
 
-  Trainee(ModelKind kind, double dt, std::int64_t substeps) {
+  Trainee(ModelKind kind, double dt, std::int64_t substeps, Diagnostic d) : diagnostic(d) {
     if (kind == ModelKind::kHgn) {
       hgn = std::make_shared<HgnModel>(dt, substeps);
     } else {
@@ -177,8 +181,12 @@ struct Trainee {
     }
   }
   torch::nn::Module& module() { return hgn ? static_cast<torch::nn::Module&>(*hgn) : *sequence; }
-  LossTerms losses(const Tensor& windows, const LossWeights& w) {
-    return hgn ? hgn->forward_window(windows) : compute_losses(*sequence, windows, w);
+  // true_R: the windows' stored attitudes, defined for diagnostic runs only.
+  // Training skips the decoder terms of weight 0; validation reports every term.
+  LossTerms losses(const Tensor& windows, const Tensor& true_R, const LossWeights& w, bool training) {
+    if (hgn) return hgn->forward_window(windows);
+    if (diagnostic != Diagnostic::kNone) return diagnostic_losses(*sequence, windows, true_R, diagnostic);
+    return compute_losses(*sequence, windows, w, /*report_unused=*/!training);
   }
 };
 
@@ -188,6 +196,8 @@ struct Position {
   double best_val_dyn = INFINITY;
   Accumulator partial;              // losses of the unfinished epoch so far
   std::int64_t skipped = 0;         // batches of this epoch skipped for a non-finite loss
+  std::int64_t windows_seen = 0;    // windows trained, all epochs and ranks
+  double train_seconds = 0.0;       // time in training steps, all calls (not validation, not curves)
 };
 
 std::string checkpoint_bytes(torch::nn::Module& model, torch::optim::Adam& optimizer, const Position& pos) {
@@ -205,6 +215,8 @@ std::string checkpoint_bytes(torch::nn::Module& model, torch::optim::Adam& optim
   partial.push_back(pos.partial.count);
   partial.push_back(static_cast<double>(pos.skipped));
   archive.write("partial_epoch_sums", torch::tensor(partial, torch::kFloat64));
+  archive.write("windows_seen", torch::tensor(pos.windows_seen, torch::kInt64));
+  archive.write("train_seconds", torch::tensor(pos.train_seconds, torch::kFloat64));
   archive.write("torch_cpu_rng_state", torch::globalContext().defaultGenerator(torch::kCPU).get_state());
   std::ostringstream out;
   archive.save_to(out);
@@ -232,13 +244,18 @@ Position load_checkpoint(const std::string& path, torch::nn::Module& model, torc
   pos.batch_in_epoch = read("batch_in_epoch").item<std::int64_t>();
   pos.best_val_dyn = read("best_val_dyn").item<double>();
   // Sums of the terms, the window count and the skipped batches; checkpoints
-  // written before recon and kl existed hold 5 sums.
+  // written before recon and kl existed hold 5 sums, before spread and rotate 7.
   const Tensor partial = read("partial_epoch_sums");
   const int terms = static_cast<int>(partial.numel()) - 2;
-  if (terms != 5 && terms != kTerms) throw std::runtime_error(path + ": partial_epoch_sums has an unknown layout");
+  if (terms != 5 && terms != 7 && terms != kTerms) throw std::runtime_error(path + ": partial_epoch_sums has an unknown layout");
   for (int i = 0; i < terms; ++i) pos.partial.sums[i] = partial[i].item<double>();
   pos.partial.count = partial[terms].item<double>();
   pos.skipped = static_cast<std::int64_t>(partial[terms + 1].item<double>());
+  // Checkpoints written before the learning curves have no windows_seen or
+  // train_seconds: the curve then counts from the resumed point.
+  Tensor windows_seen, train_seconds;  // undefined: the archive hands over its own tensors
+  if (archive.try_read("windows_seen", windows_seen)) pos.windows_seen = windows_seen.to(torch::kCPU).item<std::int64_t>();
+  if (archive.try_read("train_seconds", train_seconds)) pos.train_seconds = train_seconds.to(torch::kCPU).item<double>();
   at::Generator generator = torch::globalContext().defaultGenerator(torch::kCPU);  // a handle: shares the state
   generator.set_state(read("torch_cpu_rng_state"));
   return pos;
@@ -269,18 +286,24 @@ json make_config_json(const TrainOptions& o, const Dataset& data, const json& lo
           {"substeps", o.substeps},
           {"loss_preset", preset},
           {"loss_weights", loss_weights},
+          {"schedule", o.schedule},
+          {"lr_inertia", o.lr_inertia},
+          {"diagnostic", o.diagnostic},
           {"epochs", o.epochs},
           {"optimizer", "adam"},
           {"best_checkpoint_metric", "val dyn"}};
 }
 
 // Keys that define the computation: a resumed run must agree on all of them.
-// world_size and micro_batches are 1 in runs written before they existed.
-const char* const kFixedKeys[] = {"dataset", "model", "seq_len", "batch", "world_size", "micro_batches", "lr",
-                                  "weight_decay", "grad_clip", "seed", "substeps", "loss_weights"};
+// Runs written before a key existed get its neutral value.
+const char* const kFixedKeys[] = {"dataset", "model",  "seq_len",      "batch",      "world_size", "micro_batches",
+                                  "lr",      "weight_decay", "grad_clip", "seed",    "substeps",   "loss_weights",
+                                  "schedule", "lr_inertia",  "diagnostic"};
 json fixed_value(const json& config, const char* key) {
-  if (!config.contains(key) && (std::strcmp(key, "world_size") == 0 || std::strcmp(key, "micro_batches") == 0)) {
-    return 1;
+  if (!config.contains(key)) {
+    if (std::strcmp(key, "world_size") == 0 || std::strcmp(key, "micro_batches") == 0) return 1;
+    if (std::strcmp(key, "schedule") == 0 || std::strcmp(key, "diagnostic") == 0) return "";
+    if (std::strcmp(key, "lr_inertia") == 0) return 0.0;
   }
   return config.value(key, json());
 }
@@ -334,7 +357,8 @@ EpochLosses validate(Trainee& model, const Dataset& data, const std::vector<Wind
   for (std::size_t i = 0; i < windows.size(); i += static_cast<std::size_t>(batch)) {
     const std::vector<Window> part(windows.begin() + static_cast<std::ptrdiff_t>(i),
                                    windows.begin() + static_cast<std::ptrdiff_t>(std::min(windows.size(), i + static_cast<std::size_t>(batch))));
-    acc.add(model.losses(load_frames(data, part, seq_len, device), weights), static_cast<double>(part.size()));
+    const Tensor truth = model.diagnostic == Diagnostic::kNone ? Tensor() : load_true_attitudes(data, part, seq_len, device);
+    acc.add(model.losses(load_frames(data, part, seq_len, device), truth, weights, false), static_cast<double>(part.size()));
   }
   acc.all_reduce(group);
   return acc.mean();
@@ -379,6 +403,57 @@ void check_ranks_agree(torch::nn::Module& model, ProcessGroup& group, const char
   }
 }
 
+// The stages of the run: the --schedule's, or one stage with the preset's
+// (or explicit) weights over the whole --seq-len.
+std::vector<Stage> run_stages(const TrainOptions& o, ModelKind kind, const LossWeights& base) {
+  if (o.schedule.empty()) {
+    Stage only;
+    only.seq_len = o.seq_len;
+    only.weights = {base.ae, base.dyn, base.latent_r, base.latent_pi, base.spread, base.rotate};
+    return {only};
+  }
+  if (kind == ModelKind::kHgn) throw std::runtime_error("--schedule: hgn has its own loss and takes none");
+  if (o.loss_preset.size() || o.w_ae >= 0 || o.w_dyn >= 0 || o.w_latent_r >= 0 || o.w_latent_pi >= 0 || o.w_spread >= 0 ||
+      o.w_rotate >= 0) {
+    throw std::runtime_error("--schedule gives the loss weights of every stage: not with --loss-preset or --w-*");
+  }
+  std::vector<Stage> stages = parse_schedule(o.schedule, o.seq_len);
+  for (const Stage& st : stages) {
+    if (kind != ModelKind::kSo3 && (st.weights.latent_r != 0.0 || st.weights.latent_pi != 0.0)) {
+      throw std::runtime_error("--schedule: the latent losses need the so3 model");
+    }
+  }
+  return stages;
+}
+
+LossWeights stage_loss_weights(const Stage& st) {
+  LossWeights w;
+  w.ae = st.weights.ae;
+  w.dyn = st.weights.dyn;
+  w.latent_r = st.weights.latent_r;
+  w.latent_pi = st.weights.latent_pi;
+  w.spread = st.weights.spread;
+  w.rotate = st.weights.rotate;
+  return w;
+}
+
+// Adam over every parameter; with lr_inertia > 0, J's parameters (so3)
+// form a second group with that learning rate.
+std::unique_ptr<torch::optim::Adam> make_optimizer(torch::nn::Module& model, const TrainOptions& o) {
+  const auto options = torch::optim::AdamOptions(o.lr).weight_decay(o.weight_decay);
+  if (o.lr_inertia <= 0.0) return std::make_unique<torch::optim::Adam>(model.parameters(), options);
+  std::vector<Tensor> rest, inertia;
+  for (const auto& p : model.named_parameters()) {
+    (p.key().rfind("inertia.", 0) == 0 ? inertia : rest).push_back(p.value());
+  }
+  if (inertia.empty()) throw std::runtime_error("--lr-inertia: this model has no learned J (so3 only)");
+  std::vector<torch::optim::OptimizerParamGroup> groups;
+  groups.emplace_back(rest, std::make_unique<torch::optim::AdamOptions>(options));
+  groups.emplace_back(inertia,
+                      std::make_unique<torch::optim::AdamOptions>(torch::optim::AdamOptions(o.lr_inertia).weight_decay(0.0)));
+  return std::make_unique<torch::optim::Adam>(std::move(groups), options);
+}
+
 }  // namespace
 
 TrainSummary run_training(const TrainOptions& o) {
@@ -396,6 +471,15 @@ TrainSummary run_training(const TrainOptions& o) {
   if (o.max_bad_batches < 1) throw std::runtime_error("--max-bad-batches must be >= 1");
   if (o.micro_batches < 1 || o.micro_batches > o.batch) {
     throw std::runtime_error("--micro-batches must be in [1, --batch]");
+  }
+  if (!(o.lr_inertia >= 0.0)) throw std::runtime_error("--lr-inertia must be >= 0 (0: --lr)");
+  if (!(o.curve_minutes >= 0.0)) throw std::runtime_error("--curve-minutes must be >= 0");
+  if (o.curve_trajectories < 1) throw std::runtime_error("--curve-trajectories must be >= 1");
+  if (o.curve_horizon < 1) throw std::runtime_error("--curve-horizon must be >= 1");
+  const Diagnostic diagnostic = parse_diagnostic(o.diagnostic);
+  if (diagnostic != Diagnostic::kNone && (kind == ModelKind::kHgn || !o.schedule.empty())) {
+    throw std::runtime_error("--diagnostic " + o.diagnostic +
+                             " trains an SO(3) encoder or decoder against the truth: not with --model hgn or --schedule");
   }
 
   std::string preset;
@@ -415,13 +499,21 @@ TrainSummary run_training(const TrainOptions& o) {
     if (o.w_dyn >= 0) w.dyn = o.w_dyn;
     if (o.w_latent_r >= 0) w.latent_r = o.w_latent_r;
     if (o.w_latent_pi >= 0) w.latent_pi = o.w_latent_pi;
+    if (o.w_spread >= 0) w.spread = o.w_spread;
+    if (o.w_rotate >= 0) w.rotate = o.w_rotate;
     if (kind != ModelKind::kSo3 && (w.latent_r != 0.0 || w.latent_pi != 0.0)) {
       throw std::runtime_error("--model " + o.model +
                                ": the latent losses need the so3 model; use --loss-preset dyn or dyn-ae (default)");
     }
-    if (!(w.ae + w.dyn + w.latent_r + w.latent_pi > 0.0)) throw std::runtime_error("all loss weights are zero");
+    if (!o.schedule.empty()) preset = "schedule";
+    if (!(w.ae + w.dyn + w.latent_r + w.latent_pi + w.spread + w.rotate > 0.0)) throw std::runtime_error("all loss weights are zero");
     loss_weights = {{"ae", w.ae}, {"dyn", w.dyn}, {"latent_r", w.latent_r}, {"latent_pi", w.latent_pi}};
+    // Runs from before the spread and rotate terms stay resumable.
+    if (w.spread != 0.0) loss_weights["spread"] = w.spread;
+    if (w.rotate != 0.0) loss_weights["rotate"] = w.rotate;
+    if (!o.schedule.empty()) loss_weights = "per stage (schedule)";
   }
+  const std::vector<Stage> stages = run_stages(o, kind, w);
 
   const torch::Device device = parse_device(o.device);
   if (o.threads > 0) torch::set_num_threads(o.threads);
@@ -480,14 +572,23 @@ TrainSummary run_training(const TrainOptions& o) {
 
   // Model and optimiser; the initial weights depend on the seed alone.
   torch::manual_seed(o.seed);
-  Trainee trainee(kind, meta.dt, o.substeps);
+  Trainee trainee(kind, meta.dt, o.substeps, diagnostic);
   torch::nn::Module& model = trainee.module();
   model.to(device);
-  torch::optim::Adam optimizer(model.parameters(), torch::optim::AdamOptions(o.lr).weight_decay(o.weight_decay));
+  const std::unique_ptr<torch::optim::Adam> optimizer_owner = make_optimizer(model, o);
+  torch::optim::Adam& optimizer = *optimizer_owner;
   Position pos;
+  // Ground truth enters the learning curve only (learning_curve.h).
+  CurveRecorder curves(run + "/learning_curve.jsonl", writer ? o.curve_minutes : 0.0,
+                       writer && o.curve_minutes > 0.0
+                           ? std::make_unique<CurveProbe>(data, curve_subset(split.val, o.curve_trajectories),
+                                                          std::min(o.curve_horizon, data.frames() - 2), device)
+                           : nullptr);
   if (o.resume) {
     pos = load_checkpoint(last_path, model, optimizer, device);
     if (writer) rewrite_metrics_up_to(metrics_path, pos.epoch);
+    if (writer) curves.keep_up_to(pos.windows_seen);
+    curves.set_last(pos.train_seconds, pos.windows_seen);
   }
   check_ranks_agree(model, group, o.resume ? "the resumed model" : "the initial model");
 
@@ -535,6 +636,29 @@ TrainSummary run_training(const TrainOptions& o) {
   };
   std::int64_t bad_in_a_row = 0;
   bool stop_requested = false;
+  std::string curve_text;  // the last point's figures, on the progress bar
+  Accumulator since_curve;  // training losses since the last point
+  auto record_curve = [&] {
+    if (!curves.enabled()) return;
+    const std::size_t stage = stage_index(stages, pos.windows_seen);
+    json position = {{"minutes", pos.train_seconds / 60.0},
+                     {"windows_seen", pos.windows_seen},
+                     {"epoch", pos.epoch},
+                     {"batch_in_epoch", pos.batch_in_epoch},
+                     {"stage", stage},
+                     {"threads", torch::get_num_threads()}};
+    if (since_curve.count > 0) {
+      const json losses = losses_json(since_curve.mean(), kind);  // kept alive over the loop
+      for (const auto& [key, value] : losses.items()) position["loss_" + key] = value;
+    }
+    since_curve = Accumulator();
+    const json line = curves.record(trainee.sequence.get(), trainee.hgn.get(), position);
+    model.train();
+    curve_text = line.contains("att_enc_median_deg")
+                     ? " | att " + fmt("%.1f", line["att_enc_median_deg"].get<double>()) + " deg"
+                     : " | pred " + fmt("%.2f", line["pred_mse_x1e3"].get<double>()) + "e-3";
+  };
+  if (pos.windows_seen == 0 && pos.epoch == 0 && pos.batch_in_epoch == 0) record_curve();  // the start
 
   while (pos.epoch < o.epochs) {
     std::vector<std::int64_t> order(static_cast<std::size_t>(n_windows));
@@ -548,6 +672,9 @@ TrainSummary run_training(const TrainOptions& o) {
     model.train();
     bool interrupted = false;
     for (std::int64_t b = pos.batch_in_epoch; b < n_batches; ++b) {
+      const auto batch_start = std::chrono::steady_clock::now();
+      const Stage& stage = stages[stage_index(stages, pos.windows_seen)];
+      const LossWeights stage_w = stage_loss_weights(stage);
       const std::int64_t g0 = b * global_batch, g1 = std::min(n_windows, g0 + global_batch);
       const std::int64_t mine0 = std::min(g1, g0 + group.rank() * o.batch), mine1 = std::min(g1, mine0 + o.batch);
       const double n_global = static_cast<double>(g1 - g0);
@@ -560,8 +687,9 @@ TrainSummary run_training(const TrainOptions& o) {
         for (std::int64_t i = p0; i < std::min(mine1, p0 + part_size); ++i) {
           part.push_back(train_windows[static_cast<std::size_t>(order[static_cast<std::size_t>(i)])]);
         }
-        const Tensor frames = load_frames(data, part, o.seq_len, device);
-        const LossTerms terms = trainee.losses(frames, w);
+        const Tensor frames = load_frames(data, part, stage.seq_len, device);
+        const Tensor truth = diagnostic == Diagnostic::kNone ? Tensor() : load_true_attitudes(data, part, stage.seq_len, device);
+        const LossTerms terms = trainee.losses(frames, truth, stage_w, true);
         good = std::isfinite(terms.total.item<double>());
         if (!good) break;
         // The step's loss is the mean over all its windows, on every rank.
@@ -602,6 +730,7 @@ TrainSummary run_training(const TrainOptions& o) {
         if (good) {
           optimizer.step();
           pos.partial.add(step);
+          since_curve.add(step);
         }
       }
       broadcast_buffers(model, group);
@@ -631,6 +760,8 @@ TrainSummary run_training(const TrainOptions& o) {
       }
       epoch_windows += n_global;
       pos.batch_in_epoch = b + 1;
+      pos.windows_seen += g1 - g0;
+      pos.train_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - batch_start).count();
       const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - epoch_start).count();
       if (progress) {
         const EpochLosses m = pos.partial.mean();
@@ -640,8 +771,9 @@ TrainSummary run_training(const TrainOptions& o) {
                 : "ae " + fmt("%.3g", m.ae) + " dyn " + fmt("%.3g", m.dyn) + " R " + fmt("%.3g", m.latent_r) +
                       " Pi " + fmt("%.3g", m.latent_pi);
         bar.update(b + 1, "loss " + fmt("%.4g", m.total) + " (" + terms + ") " +
-                              fmt("%.1f", epoch_windows / std::max(secs, 1e-9)) + " windows/s");
+                              fmt("%.1f", epoch_windows / std::max(secs, 1e-9)) + " windows/s" + curve_text);
       }
+      if (curves.due(pos.train_seconds)) record_curve();
       if (b + 1 < n_batches && stop_requested) {
         interrupted = true;
         break;
@@ -668,7 +800,8 @@ TrainSummary run_training(const TrainOptions& o) {
                                ": the loss was not finite in every batch; try a smaller --lr or more --substeps");
     }
     const EpochLosses train_losses = pos.partial.mean();
-    const EpochLosses val_losses = validate(trainee, data, val_windows, o.seq_len, o.batch, w, device, group);
+    const LossWeights val_w = stage_loss_weights(stages[stage_index(stages, pos.windows_seen)]);
+    const EpochLosses val_losses = validate(trainee, data, val_windows, o.seq_len, o.batch, val_w, device, group);
     const bool is_best = val_losses.dyn < pos.best_val_dyn;
     const double windows_per_s = epoch_windows / std::max(train_seconds, 1e-9);
     json line = {{"epoch", pos.epoch + 1},
@@ -717,6 +850,7 @@ TrainSummary run_training(const TrainOptions& o) {
       break;
     }
   }
+  if (curves.enabled() && curves.last_windows() != pos.windows_seen) record_curve();  // where this call stopped
   summary.epochs_done = pos.epoch;
   summary.best_val_dyn = pos.best_val_dyn;
   summary.windows_per_second = total_train_seconds > 0 ? total_windows / total_train_seconds : 0.0;

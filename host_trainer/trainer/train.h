@@ -8,6 +8,8 @@
 //   checkpoint_last.pt model, optimiser, epoch/batch position, RNG state
 //   checkpoint_best.pt the same at the epoch with the lowest validation L_dyn
 //   metrics.jsonl      one JSON object per finished epoch
+//   learning_curve.jsonl  one JSON object per learning-curve point (every
+//                      --curve-minutes of training; learning_curve.h)
 #pragma once
 
 #include <cstdint>
@@ -35,7 +37,20 @@ struct TrainOptions {
   std::string loss_preset;          // all | dyn | dyn-ae | dyn-latent; empty: all (so3), dyn-ae (lstm, node);
                                     // hgn has its own loss and takes none
   // Explicit weights override the preset; negative means "from the preset".
-  double w_ae = -1.0, w_dyn = -1.0, w_latent_r = -1.0, w_latent_pi = -1.0;
+  double w_ae = -1.0, w_dyn = -1.0, w_latent_r = -1.0, w_latent_pi = -1.0, w_spread = -1.0,
+         w_rotate = -1.0;
+  // A curriculum (schedule.h) replaces the weights above by its stages'.
+  std::string schedule;
+  double lr_inertia = 0.0;          // Adam learning rate of J (so3); 0: --lr
+  // A diagnostic ceiling that trains against the truth (learning_curve.h):
+  // "" (a normal run), supervised-encoder or supervised-decoder.
+  std::string diagnostic;
+  // Learning curve (learning_curve.h): a point every curve_minutes of
+  // training time (0: none) on curve_trajectories validation trajectories,
+  // predictions curve_horizon frames ahead.
+  double curve_minutes = 2.0;
+  std::int64_t curve_trajectories = 32;
+  std::int64_t curve_horizon = 30;
   std::int64_t substeps = 1;        // integration steps per dt (so3, node: RK4; hgn: leapfrog)
   // checkpoint_last.pt is also written inside an epoch once this many minutes
   // have passed since the last write (0: after every batch), so that a killed
@@ -81,6 +96,7 @@ void group_options_from_environment(GroupOptions* options);
 struct EpochLosses {
   double total = 0, ae = 0, dyn = 0, latent_r = 0, latent_pi = 0;
   double recon = 0, kl = 0;  // hgn
+  double spread = 0, rotate = 0;
 };
 
 struct TrainSummary {

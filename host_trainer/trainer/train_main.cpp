@@ -17,7 +17,7 @@ int main(int argc, char** argv) {
       "  lstm  LSTM baseline on the same encoder/decoder\n"
       "  node  neural-ODE baseline on the same encoder/decoder\n"
       "  hgn   Hamiltonian Generative Network baseline (its own VAE latent, learned H, leapfrog)\n"
-      "Writes <out>/config.json, split.json, checkpoint_{last,best}.pt, metrics.jsonl."};
+      "Writes <out>/config.json, split.json, checkpoint_{last,best}.pt, metrics.jsonl, learning_curve.jsonl."};
   app.add_option("--data", o.data_dir, "dataset directory (data/NAME, written by rbd-datagen)")->required();
   app.add_option("--model", o.model, "so3 | lstm | node | hgn")
       ->check(CLI::IsMember({"so3", "lstm", "node", "hgn"}))
@@ -44,6 +44,27 @@ int main(int argc, char** argv) {
   app.add_option("--w-dyn", o.w_dyn, "weight of L_dyn (overrides the preset)");
   app.add_option("--w-latent-r", o.w_latent_r, "weight of L_latent,R (overrides the preset; so3 only)");
   app.add_option("--w-latent-pi", o.w_latent_pi, "weight of L_latent,Pi (overrides the preset; so3 only)");
+  app.add_option("--w-spread", o.w_spread,
+                 "weight of the spread prior ||mean R_ae||_F^2 against a collapsed latent (default 0)");
+  app.add_option("--w-rotate", o.w_rotate,
+                 "weight of the in-plane rotation term: encode(image turned by phi) = R_z(phi) encode(image) "
+                 "(default 0)");
+  app.add_option("--schedule", o.schedule,
+                 "curriculum: stages 'until=WINDOWS,seq=K,ae=W,dyn=W,latent_r=W,latent_pi=W,spread=W,rotate=W;...' "
+                 "(docs/training.md); replaces --loss-preset and --w-*");
+  app.add_option("--lr-inertia", o.lr_inertia, "Adam learning rate of J (so3); 0: --lr")->capture_default_str();
+  app.add_option("--diagnostic", o.diagnostic,
+                 "a ceiling trained against the TRUE attitudes (supervised-encoder | supervised-decoder): for "
+                 "reference curves only; rbd-export and ./rbd reproduce refuse such runs")
+      ->check(CLI::IsMember({"supervised-encoder", "supervised-decoder"}));
+  auto* curve = app.add_option_group("Learning curve", "validation figures against the truth while training "
+                                                       "(learning_curve.jsonl; never used by a loss)");
+  curve->add_option("--curve-minutes", o.curve_minutes, "a point every this many minutes of training (0: none)")
+      ->capture_default_str();
+  curve->add_option("--curve-trajectories", o.curve_trajectories, "validation trajectories scored per point")
+      ->capture_default_str();
+  curve->add_option("--curve-horizon", o.curve_horizon, "predicted frames scored per trajectory")
+      ->capture_default_str();
   app.add_option("--substeps", o.substeps, "integration steps per frame interval dt (so3, node: RK4; hgn: leapfrog)")
       ->capture_default_str();
   app.add_option("--checkpoint-minutes", o.checkpoint_minutes,

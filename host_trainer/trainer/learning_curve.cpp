@@ -1,0 +1,222 @@
+#include "learning_curve.h"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <stdexcept>
+
+#include "alignment.h"
+#include "atomic_output.h"
+#include "run_io.h"
+
+namespace rbd::trainer {
+using nlohmann::json;
+using torch::Tensor;
+
+namespace {
+
+constexpr double kRadToDeg = 57.29577951308232;
+
+double mean_of(const std::vector<double>& v) {
+  double s = 0.0;
+  for (double x : v) s += x;
+  return v.empty() ? 0.0 : s / static_cast<double>(v.size());
+}
+
+double median_of(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const std::size_t m = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(m), v.end());
+  const double hi = v[m];
+  if (v.size() % 2 == 1) return hi;
+  return 0.5 * (hi + *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(m)));
+}
+
+std::vector<double> degrees(const std::vector<double>& rad) {
+  std::vector<double> out(rad.size());
+  for (std::size_t i = 0; i < rad.size(); ++i) out[i] = rad[i] * kRadToDeg;
+  return out;
+}
+
+}  // namespace
+
+std::vector<Eigen::Matrix3d> to_matrices(const Tensor& R) {
+  const Tensor c = R.detach().to(torch::kCPU).to(torch::kFloat64).reshape({-1, 9}).contiguous();
+  std::vector<Eigen::Matrix3d> out(static_cast<std::size_t>(c.size(0)));
+  const double* p = c.data_ptr<double>();
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) out[i](r, k) = p[9 * i + 3 * static_cast<std::size_t>(r) + static_cast<std::size_t>(k)];
+  }
+  return out;
+}
+
+Tensor load_true_attitudes(const Dataset& data, const std::vector<std::pair<std::int64_t, std::int64_t>>& starts,
+                           std::int64_t count, const torch::Device& device) {
+  const std::int64_t B = static_cast<std::int64_t>(starts.size());
+  Tensor R = torch::empty({B, count, 3, 3}, torch::kFloat64);
+  double* dst = R.data_ptr<double>();
+  for (std::int64_t b = 0; b < B; ++b) {
+    const auto [k, t0] = starts[static_cast<std::size_t>(b)];
+    if (k < 0 || k >= data.trajectories() || t0 < 0 || t0 + count > data.frames()) {
+      throw std::runtime_error("load_true_attitudes: window out of range");
+    }
+    for (std::int64_t t = 0; t < count; ++t) {
+      const Eigen::Matrix3d m = rbd::host::quat_to_matrix_d(data.inertial_q_body(k, t0 + t));
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) *dst++ = m(r, c);
+    }
+  }
+  return R.to(torch::kFloat32).to(device);
+}
+
+std::vector<std::int64_t> curve_subset(const std::vector<std::int64_t>& trajectories, std::int64_t max_count) {
+  const std::size_t n = trajectories.size();
+  const std::size_t m = std::min(n, static_cast<std::size_t>(std::max<std::int64_t>(max_count, 0)));
+  std::vector<std::int64_t> out;
+  for (std::size_t i = 0; i < m; ++i) out.push_back(trajectories[i * n / m]);
+  return out;
+}
+
+CurveProbe::CurveProbe(const Dataset& data, const std::vector<std::int64_t>& trajectories, std::int64_t horizon,
+                       const torch::Device& device)
+    : n_traj_(static_cast<std::int64_t>(trajectories.size())), horizon_(horizon), J_true_(data.meta().J) {
+  if (trajectories.empty()) throw std::runtime_error("learning curve: no validation trajectories");
+  if (horizon + 2 > data.frames()) {
+    throw std::runtime_error("learning curve: horizon " + std::to_string(horizon) + " needs " +
+                             std::to_string(horizon + 2) + " frames, the dataset has " + std::to_string(data.frames()));
+  }
+  std::vector<std::pair<std::int64_t, std::int64_t>> starts;
+  for (std::int64_t k : trajectories) starts.emplace_back(k, 0);
+  frames_ = load_frames(data, starts, horizon + 2, device);
+  truth_ = load_true_attitudes(data, starts, horizon + 2, torch::Device(torch::kCPU)).to(torch::kFloat64);
+  const Tensor target = frames_.narrow(1, 2, horizon);
+  const Tensor hold = frames_.select(1, 1).unsqueeze(1);
+  hold_mse_x1e3_ = 1e3 * (target - hold).pow(2).mean().item<double>();
+}
+
+json CurveProbe::measure(SequenceModel* model, HgnModel* hgn) const {
+  TORCH_CHECK((model == nullptr) != (hgn == nullptr), "CurveProbe::measure: give exactly one model");
+  torch::NoGradGuard no_grad;
+  const std::int64_t H = horizon_, n_frames = H + 2;
+  const Tensor target = frames_.narrow(1, 2, H);
+  json out = {{"horizon", H}, {"hold_mse_x1e3", hold_mse_x1e3_}};
+  if (hgn != nullptr) {
+    hgn->eval();
+    const Tensor rollout = hgn->rollout_frames(frames_.select(1, 0), frames_.select(1, 1), H + 1).clamp(0.0, 1.0);
+    out["pred_mse_x1e3"] = 1e3 * (rollout.narrow(1, 2, H) - target).pow(2).mean().item<double>();
+    return out;
+  }
+  model->eval();
+  const std::int64_t B = n_traj_;
+  const Tensor R_ae = model->encode(frames_.flatten(0, 1)).view({B, n_frames, 3, 3});
+  const Tensor R_pred = model->predict(R_ae.select(1, 0), R_ae.select(1, 1), H + 1).inertial_R_body.narrow(1, 1, H);
+  const Tensor pred = model->decode(R_pred.flatten(0, 1)).clamp(0.0, 1.0).view_as(target);
+  const Tensor recon = model->decode(R_ae.flatten(0, 1)).clamp(0.0, 1.0).view_as(frames_);
+  out["pred_mse_x1e3"] = 1e3 * (pred - target).pow(2).mean().item<double>();
+  out["ae_mse_x1e3"] = 1e3 * (recon - frames_).pow(2).mean().item<double>();
+
+  // Attitudes: one alignment for the subset, then one per trajectory.
+  const std::vector<Eigen::Matrix3d> latent = to_matrices(R_ae), truth = to_matrices(truth_);
+  const rbd::host::AttitudeAlignment global = rbd::host::align_attitudes(latent, truth);
+  out["att_enc_mean_deg"] = global.mean_rad * kRadToDeg;
+  out["att_enc_median_deg"] = global.median_rad * kRadToDeg;
+  std::vector<double> per_traj;
+  for (std::int64_t b = 0; b < B; ++b) {
+    const auto first = static_cast<std::ptrdiff_t>(b * n_frames), last = first + n_frames;
+    const rbd::host::AttitudeAlignment a =
+        rbd::host::align_attitudes({latent.begin() + first, latent.begin() + last}, {truth.begin() + first, truth.begin() + last});
+    per_traj.insert(per_traj.end(), a.angle_error_rad.begin(), a.angle_error_rad.end());
+  }
+  out["att_enc_traj_mean_deg"] = mean_of(per_traj) * kRadToDeg;
+  out["att_enc_traj_median_deg"] = median_of(per_traj) * kRadToDeg;
+  std::vector<Eigen::Matrix3d> truth_pred;
+  for (std::int64_t b = 0; b < B; ++b)
+    for (std::int64_t t = 2; t < n_frames; ++t) truth_pred.push_back(truth[static_cast<std::size_t>(b * n_frames + t)]);
+  const std::vector<double> pred_err = degrees(rbd::host::aligned_angle_errors(global, to_matrices(R_pred), truth_pred));
+  out["att_pred_mean_deg"] = mean_of(pred_err);
+  std::vector<double> last_err;
+  for (std::int64_t b = 0; b < B; ++b) last_err.push_back(pred_err[static_cast<std::size_t>(b * H + H - 1)]);
+  out["att_pred_last_deg"] = mean_of(last_err);
+
+  const Tensor J = model->inertia();
+  if (J.defined()) {
+    const Tensor Jc = J.detach().to(torch::kCPU).to(torch::kFloat64).contiguous();
+    Eigen::Matrix3d Jl, Jt;
+    for (int a = 0; a < 3; ++a)
+      for (int c = 0; c < 3; ++c) {
+        Jl(a, c) = Jc[a][c].item<double>();
+        Jt(a, c) = J_true_[static_cast<std::size_t>(3 * a + c)];
+      }
+    const auto learned = rbd::host::normalized_principal_moments(Jl);
+    const auto truth_m = rbd::host::normalized_principal_moments(Jt);
+    double worst = 0.0;
+    for (std::size_t i = 0; i < 3; ++i) worst = std::max(worst, std::abs(learned[i] - truth_m[i]) / truth_m[i]);
+    out["J_m0"] = learned[0];
+    out["J_m1"] = learned[1];
+    out["J_max_rel_err"] = worst;
+  }
+  return out;
+}
+
+Diagnostic parse_diagnostic(const std::string& name) {
+  if (name.empty()) return Diagnostic::kNone;
+  if (name == "supervised-encoder") return Diagnostic::kSupervisedEncoder;
+  if (name == "supervised-decoder") return Diagnostic::kSupervisedDecoder;
+  throw std::runtime_error("--diagnostic must be supervised-encoder or supervised-decoder, got '" + name + "'");
+}
+
+LossTerms diagnostic_losses(SequenceModel& model, const Tensor& windows, const Tensor& true_R, Diagnostic mode) {
+  TORCH_CHECK(mode != Diagnostic::kNone, "diagnostic_losses: no diagnostic");
+  const Tensor frames = windows.flatten(0, 1);
+  const Tensor R = true_R.flatten(0, 1);
+  LossTerms t;
+  const Tensor zero = torch::zeros({}, windows.options());
+  t.ae = t.dyn = t.latent_r = t.latent_pi = t.spread = t.rotate = t.recon = t.kl = zero;
+  if (mode == Diagnostic::kSupervisedEncoder) {
+    t.total = (model.encode(frames) - R).pow(2).sum({-2, -1}).mean();
+  } else {
+    t.ae = (model.decode(R) - frames).pow(2).mean();
+    t.total = t.ae;
+  }
+  t.latent_r = mode == Diagnostic::kSupervisedEncoder ? t.total : zero;
+  return t;
+}
+
+CurveRecorder::CurveRecorder(std::string path, double every_minutes, std::unique_ptr<CurveProbe> probe)
+    : path_(std::move(path)), every_minutes_(every_minutes), probe_(std::move(probe)) {}
+
+void CurveRecorder::keep_up_to(std::int64_t windows_seen) const {
+  std::ifstream in(path_);
+  if (!in) return;
+  std::string line, kept;
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    try {
+      if (json::parse(line).at("windows_seen").get<std::int64_t>() <= windows_seen) kept += line + "\n";
+    } catch (const std::exception&) {
+      // A torn last line from an interrupted write: dropped.
+    }
+  }
+  rbd::host::write_file_atomic(path_, kept);
+}
+
+bool CurveRecorder::due(double train_seconds) const {
+  return enabled() && (last_seconds_ < 0.0 || train_seconds - last_seconds_ >= 60.0 * every_minutes_);
+}
+
+json CurveRecorder::record(SequenceModel* model, HgnModel* hgn, const json& position) {
+  json line = position;
+  line.update(probe_->measure(model, hgn));
+  last_seconds_ = position.at("minutes").get<double>() * 60.0;
+  last_windows_ = position.at("windows_seen").get<std::int64_t>();
+  std::ofstream out(path_, std::ios::app);
+  out << line.dump() << "\n";
+  out.flush();
+  if (!out) throw std::runtime_error(path_ + ": write failed");
+  return line;
+}
+
+}  // namespace rbd::trainer

@@ -1,0 +1,100 @@
+#include "schedule.h"
+
+#include <cstdlib>
+#include <sstream>
+#include <stdexcept>
+
+namespace rbd::trainer {
+namespace {
+
+std::string trim(const std::string& s) {
+  const auto a = s.find_first_not_of(" \t\n");
+  if (a == std::string::npos) return "";
+  const auto b = s.find_last_not_of(" \t\n");
+  return s.substr(a, b - a + 1);
+}
+
+std::vector<std::string> split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, sep)) out.push_back(trim(item));
+  return out;
+}
+
+double number(const std::string& key, const std::string& value, const std::string& stage) {
+  char* end = nullptr;
+  const double v = std::strtod(value.c_str(), &end);
+  if (value.empty() || end == nullptr || *end != '\0' || !(v >= 0.0)) {
+    throw std::runtime_error("--schedule stage '" + stage + "': " + key + " must be a number >= 0, got '" + value + "'");
+  }
+  return v;
+}
+
+Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
+  Stage st;
+  for (const std::string& field : split(text, ',')) {
+    const auto eq = field.find('=');
+    if (eq == std::string::npos) throw std::runtime_error("--schedule stage '" + text + "': '" + field + "' is not KEY=VALUE");
+    const std::string key = trim(field.substr(0, eq)), value = trim(field.substr(eq + 1));
+    const double v = number(key, value, text);
+    if (key == "until") {
+      st.until_windows = static_cast<std::int64_t>(v);
+    } else if (key == "seq") {
+      st.seq_len = static_cast<std::int64_t>(v);
+      if (st.seq_len < 3 || st.seq_len > max_seq_len) {
+        throw std::runtime_error("--schedule stage '" + text + "': seq must be in [3, --seq-len " +
+                                 std::to_string(max_seq_len) + "]");
+      }
+    } else if (key == "ae") {
+      st.weights.ae = v;
+    } else if (key == "dyn") {
+      st.weights.dyn = v;
+    } else if (key == "latent_r") {
+      st.weights.latent_r = v;
+    } else if (key == "latent_pi") {
+      st.weights.latent_pi = v;
+    } else if (key == "spread") {
+      st.weights.spread = v;
+    } else if (key == "rotate") {
+      st.weights.rotate = v;
+    } else {
+      throw std::runtime_error("--schedule stage '" + text + "': unknown key '" + key +
+                               "' (until, seq, ae, dyn, latent_r, latent_pi, spread, rotate)");
+    }
+  }
+  if (st.seq_len == 0) st.seq_len = max_seq_len;
+  const StageWeights& w = st.weights;
+  if (!(w.ae + w.dyn + w.latent_r + w.latent_pi + w.spread + w.rotate > 0.0)) {
+    throw std::runtime_error("--schedule stage '" + text + "': all loss weights are zero");
+  }
+  return st;
+}
+
+}  // namespace
+
+std::vector<Stage> parse_schedule(const std::string& text, std::int64_t max_seq_len) {
+  std::vector<Stage> stages;
+  for (const std::string& part : split(text, ';')) {
+    if (part.empty()) continue;
+    stages.push_back(parse_stage(part, max_seq_len));
+  }
+  if (stages.empty()) throw std::runtime_error("--schedule: no stages");
+  for (std::size_t i = 0; i + 1 < stages.size(); ++i) {
+    if (stages[i].until_windows <= 0) throw std::runtime_error("--schedule: every stage but the last needs until=N > 0");
+    if (i > 0 && stages[i].until_windows <= stages[i - 1].until_windows) {
+      throw std::runtime_error("--schedule: the until= values must increase");
+    }
+  }
+  if (stages.back().until_windows >= 0) throw std::runtime_error("--schedule: the last stage runs to the end (no until=)");
+  return stages;
+}
+
+std::size_t stage_index(const std::vector<Stage>& stages, std::int64_t windows_seen) {
+  for (std::size_t i = 0; i + 1 < stages.size(); ++i) {
+    if (windows_seen < stages[i].until_windows) return i;
+  }
+  return stages.empty() ? 0 : stages.size() - 1;
+}
+
+}  // namespace rbd::trainer

@@ -1,0 +1,36 @@
+// A training curriculum: stages, each with its own loss weights and window
+// length, switched by the number of training windows seen (deterministic
+// across --resume, unlike minutes). Torch-free.
+//
+// Text form (--schedule), stages separated by ';', fields by ',':
+//   "until=200000,seq=3,ae=1,latent_r=1,spread=1; seq=10,ae=1,dyn=1,latent_r=1,latent_pi=1"
+//   until=N     the stage ends once N windows (all ranks) have been trained;
+//               every stage but the last needs one, increasing
+//   seq=K       frames per window used in the stage, 3 <= K <= --seq-len (the
+//               first K frames of each window; default --seq-len)
+//   ae, dyn, latent_r, latent_pi, spread, rotate    loss weights (default 0)
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace rbd::trainer {
+
+struct StageWeights {
+  double ae = 0.0, dyn = 0.0, latent_r = 0.0, latent_pi = 0.0, spread = 0.0, rotate = 0.0;
+};
+
+struct Stage {
+  std::int64_t until_windows = -1;  // -1: the last stage, to the end
+  std::int64_t seq_len = 0;         // 0: the run's --seq-len
+  StageWeights weights;
+};
+
+// Throws std::runtime_error naming the bad field.
+std::vector<Stage> parse_schedule(const std::string& text, std::int64_t max_seq_len);
+
+// Index of the stage in force after `windows_seen` windows.
+std::size_t stage_index(const std::vector<Stage>& stages, std::int64_t windows_seen);
+
+}  // namespace rbd::trainer

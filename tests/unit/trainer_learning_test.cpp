@@ -1,0 +1,321 @@
+// The learning-curve machinery and the self-supervised terms: the spread
+// prior's values and sign, the curriculum's parsing and stage switching, the
+// learning-curve file (points, keys, --resume), and that no ground truth
+// reaches a normal run's training (a dataset with scrambled stored states
+// gives the same model bit for bit, while a diagnostic run, which does use
+// them, differs).
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "models.h"
+#include "npy.h"
+#include "schedule.h"
+#include "train.h"
+#include "trainer_run_fixture.h"
+#include "trainer_test_data.h"
+
+namespace {
+namespace fs = std::filesystem;
+namespace tr = rbd::trainer;
+
+// ------------------------------------------------------------ schedule
+
+TEST(Schedule, ParsesStagesAndSwitchesByWindowsSeen) {
+  const auto stages = tr::parse_schedule("until=100,seq=3,ae=1,spread=0.5; until=300,ae=1,dyn=2;seq=8,latent_r=0.01,latent_pi=4", 10);
+  ASSERT_EQ(stages.size(), 3u);
+  EXPECT_EQ(stages[0].until_windows, 100);
+  EXPECT_EQ(stages[0].seq_len, 3);
+  EXPECT_EQ(stages[0].weights.ae, 1.0);
+  EXPECT_EQ(stages[0].weights.spread, 0.5);
+  EXPECT_EQ(stages[0].weights.dyn, 0.0);
+  EXPECT_EQ(stages[1].seq_len, 10);  // the run's --seq-len by default
+  EXPECT_EQ(stages[1].weights.dyn, 2.0);
+  EXPECT_EQ(stages[2].until_windows, -1);
+  EXPECT_EQ(stages[2].weights.latent_r, 0.01);
+  EXPECT_EQ(stages[2].weights.latent_pi, 4.0);
+  EXPECT_EQ(tr::stage_index(stages, 0), 0u);
+  EXPECT_EQ(tr::stage_index(stages, 99), 0u);
+  EXPECT_EQ(tr::stage_index(stages, 100), 1u);
+  EXPECT_EQ(tr::stage_index(stages, 299), 1u);
+  EXPECT_EQ(tr::stage_index(stages, 300), 2u);
+  EXPECT_EQ(tr::stage_index(stages, 1000000), 2u);
+}
+
+TEST(Schedule, RefusesMalformedSchedules) {
+  for (const char* bad : {"", "ae=1,until=5", "until=5,ae=1", "until=10,ae=1;until=5,ae=1;ae=1", "until=5,ae=1;foo=1",
+                          "until=5,ae=1;ae=-1", "until=5,ae=x;ae=1", "seq=2,ae=1", "seq=11,ae=1", "dyn=0", "ae"}) {
+    EXPECT_THROW(tr::parse_schedule(bad, 10), std::runtime_error) << bad;
+  }
+}
+
+// ------------------------------------------------------------ spread prior
+
+torch::Tensor rotation_z(double angle) {
+  const double c = std::cos(angle), s = std::sin(angle);
+  return torch::tensor({c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0}, torch::kFloat32).view({3, 3});
+}
+
+TEST(SpreadPrior, IsThreeForACollapsedLatentZeroForABalancedOneAndFallsUnderDescent) {
+  // The spread term of compute_losses, on encoder outputs replaced by hand:
+  // the formula is ||mean R||_F^2 over the batch's frames.
+  const torch::Tensor same = rotation_z(0.3).expand({8, 3, 3});
+  EXPECT_NEAR(same.mean(0).pow(2).sum().item<double>(), 3.0, 1e-5);
+  const torch::Tensor balanced = torch::stack({torch::diag(torch::tensor({1.f, 1.f, 1.f})), torch::diag(torch::tensor({1.f, -1.f, -1.f})),
+                                               torch::diag(torch::tensor({-1.f, 1.f, -1.f})), torch::diag(torch::tensor({-1.f, -1.f, 1.f}))});
+  EXPECT_NEAR(balanced.mean(0).pow(2).sum().item<double>(), 0.0, 1e-6);
+
+  // Through the real model and loss: descent on the spread term alone lowers it.
+  torch::manual_seed(3);
+  auto model = tr::make_model(tr::ModelKind::kSo3, 0.02, 1);
+  const torch::Tensor windows = torch::rand({4, 3, 3, 28, 28});
+  tr::LossWeights w{0.0, 0.0, 0.0, 0.0, 1.0};
+  torch::optim::SGD sgd(model->parameters(), torch::optim::SGDOptions(0.05));
+  model->train();
+  const double before = tr::compute_losses(*model, windows, w).spread.item<double>();
+  EXPECT_GT(before, 0.05);
+  for (int i = 0; i < 30; ++i) {
+    sgd.zero_grad();
+    const tr::LossTerms t = tr::compute_losses(*model, windows, w);
+    EXPECT_NEAR(t.total.item<double>(), t.spread.item<double>(), 1e-6);
+    t.total.backward();
+    sgd.step();
+  }
+  const double after = tr::compute_losses(*model, windows, w).spread.item<double>();
+  EXPECT_LT(after, 0.5 * before) << "minimising the spread term must spread the latents (a wrong sign raises it)";
+}
+
+// ------------------------------------------------------------ in-plane rotation
+
+torch::Tensor rendered(const torch::Tensor& R) {  // (3, 3) float -> (1, 3, 28, 28) in [0,1]
+  rbd::Mat3 m{};
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) m.m[r][c] = R[r][c].item<float>();
+  std::vector<std::uint8_t> hwc(28 * 28 * 3);
+  rbd_test::render_axes(m, hwc.data());
+  return torch::tensor(std::vector<float>(hwc.begin(), hwc.end())).view({28, 28, 3}).permute({2, 0, 1}).unsqueeze(0) / 255.0;
+}
+
+TEST(InPlaneRotation, TurnsTheImageAsTheSceneTurnsAboutTheCameraAxis) {
+  // The test images put a blob at the image-plane projection of each body
+  // axis with the datasets' camera convention (right = +x, down = -y), so
+  // the image of R_z(phi) R must be the image of R turned by phi, and not by -phi.
+  torch::manual_seed(5);
+  const torch::Tensor Q = std::get<0>(torch::linalg::qr(torch::randn({3, 3})));
+  const torch::Tensor R_proper = Q * torch::det(Q);  // some attitude (det +1)
+  for (double phi : {0.5, -1.2, 2.5}) {
+    const torch::Tensor turned = tr::rotate_images_about_camera_axis(rendered(R_proper), torch::tensor({static_cast<float>(phi)}));
+    const torch::Tensor expected = rendered(tr::rotation_about_z(torch::tensor({static_cast<float>(phi)})).squeeze(0).matmul(R_proper));
+    const torch::Tensor wrong = rendered(tr::rotation_about_z(torch::tensor({static_cast<float>(-phi)})).squeeze(0).matmul(R_proper));
+    const double good = (turned - expected).pow(2).mean().item<double>();
+    const double bad = (turned - wrong).pow(2).mean().item<double>();
+    EXPECT_LT(good, 0.1 * bad) << "phi " << phi << ": turned vs R_z(phi) R " << good << ", vs R_z(-phi) R " << bad;
+  }
+  const torch::Tensor Rz = tr::rotation_about_z(torch::tensor({0.3f, -2.0f}));
+  EXPECT_TRUE(torch::allclose(Rz.matmul(Rz.transpose(1, 2)), torch::eye(3).expand({2, 3, 3}), 1e-6, 1e-6));
+  EXPECT_NEAR(Rz[0][1][0].item<double>(), std::sin(0.3), 1e-6);  // counter-clockwise about +z
+}
+
+// ------------------------------------------------------------ runs
+
+class LearningRuns : public rbd_test::TrainerRunTest {
+ protected:
+  LearningRuns() : TrainerRunTest("rbd_trainer_learning_") {}
+
+  std::vector<nlohmann::json> curve_lines(const std::string& run) {
+    std::ifstream in(run + "/learning_curve.jsonl");
+    std::vector<nlohmann::json> out;
+    std::string line;
+    while (std::getline(in, line)) {
+      if (!line.empty()) out.push_back(nlohmann::json::parse(line));
+    }
+    return out;
+  }
+};
+
+TEST_F(LearningRuns, WritesALearningCurveAndTrimsItOnResume) {
+  rbd_test::TinyDataset spec;
+  spec.n = 12;
+  const std::string data = root_ + "/data";
+  rbd_test::write_tiny_dataset(data, spec);
+  tr::TrainOptions o = options(data, root_ + "/run");
+  o.epochs = 2;
+  o.batch = 8;
+  o.seq_len = 5;
+  o.curve_minutes = 1e-9;  // a point after every batch
+  o.curve_horizon = 30;    // longer than the trajectories: clamped to 14
+  tr::run_training(o);
+  const auto lines = curve_lines(o.out_dir);
+  const std::int64_t windows_per_epoch = 9 * (16 - 5 + 1);  // 9 training trajectories of 16 frames
+  const std::int64_t batches_per_epoch = (windows_per_epoch + 7) / 8;
+  ASSERT_EQ(static_cast<std::int64_t>(lines.size()), 1 + 2 * batches_per_epoch) << "the start, then one per batch";
+  std::int64_t previous = -1;
+  double previous_minutes = -1.0;
+  for (const auto& j : lines) {
+    for (const char* key : {"minutes", "windows_seen", "epoch", "stage", "att_enc_mean_deg", "att_enc_median_deg",
+                            "att_enc_traj_mean_deg", "att_enc_traj_median_deg", "att_pred_mean_deg", "att_pred_last_deg",
+                            "J_m0", "J_m1", "J_max_rel_err", "ae_mse_x1e3", "pred_mse_x1e3", "hold_mse_x1e3"}) {
+      ASSERT_TRUE(j.contains(key)) << key << " in " << j.dump();
+    }
+    EXPECT_EQ(j.at("horizon").get<int>(), 14);
+    EXPECT_GT(j.at("windows_seen").get<std::int64_t>(), previous);
+    EXPECT_GE(j.at("minutes").get<double>(), previous_minutes);
+    previous = j.at("windows_seen").get<std::int64_t>();
+    previous_minutes = j.at("minutes").get<double>();
+    const double a = j.at("att_enc_mean_deg").get<double>();
+    EXPECT_TRUE(a >= 0.0 && a <= 180.0) << a;
+    EXPECT_LE(j.at("att_enc_traj_mean_deg").get<double>(), a + 1e-9)
+        << "an alignment fitted per trajectory can only fit better than one for all";
+    EXPECT_LE(j.at("J_m0").get<double>(), j.at("J_m1").get<double>());
+  }
+  EXPECT_EQ(lines.front().at("windows_seen").get<std::int64_t>(), 0);
+  EXPECT_EQ(lines.back().at("windows_seen").get<std::int64_t>(), 2 * windows_per_epoch);
+
+  // Points past the checkpoint are dropped on --resume: fake two extra points.
+  {
+    std::ofstream out(o.out_dir + "/learning_curve.jsonl", std::ios::app);
+    out << R"({"minutes": 9, "windows_seen": 100000})" << "\n" << R"({"minutes": 9.5, "windows_)";
+  }
+  tr::TrainOptions more = o;
+  more.resume = true;
+  more.epochs = 3;
+  tr::run_training(more);
+  const auto resumed = curve_lines(o.out_dir);
+  ASSERT_EQ(resumed.size(), lines.size() + static_cast<std::size_t>(batches_per_epoch));
+  EXPECT_EQ(resumed.back().at("windows_seen").get<std::int64_t>(), 3 * windows_per_epoch);
+  EXPECT_GT(resumed.back().at("minutes").get<double>(), lines.back().at("minutes").get<double>())
+      << "the training time continues across --resume";
+}
+
+// Overwrites the stored states (quat, pi, omega) of a dataset with other,
+// valid-looking values; the images stay.
+void scramble_states(const std::string& dir) {
+  for (const char* name : {"quat.npy", "pi.npy", "omega.npy"}) {
+    const std::string path = dir + "/" + name;
+    std::vector<std::int64_t> shape;
+    std::vector<double> values;
+    {
+      const rbd::host::NpyFile f(path);
+      shape = f.shape();
+      values.assign(f.as_float64(), f.as_float64() + f.element_count());
+    }
+    std::mt19937_64 rng(7);
+    std::normal_distribution<double> normal(0.0, 1.0);
+    for (double& v : values) v = normal(rng);
+    if (std::string(name) == "quat.npy") {
+      for (std::size_t i = 0; i + 3 < values.size(); i += 4) {
+        double s = 0.0;
+        for (int k = 0; k < 4; ++k) s += values[i + static_cast<std::size_t>(k)] * values[i + static_cast<std::size_t>(k)];
+        for (int k = 0; k < 4; ++k) values[i + static_cast<std::size_t>(k)] /= std::sqrt(s);
+      }
+    }
+    rbd::host::write_npy(path, rbd::host::NpyDtype::kFloat64, shape, values.data(), values.size() * sizeof(double));
+  }
+}
+
+std::map<std::string, std::vector<float>> train_and_read(tr::TrainOptions o) {
+  tr::run_training(o);
+  return tr::read_checkpoint_tensors(o.out_dir + "/checkpoint_last.pt");
+}
+
+TEST_F(LearningRuns, NoGroundTruthReachesTrainingButTheDiagnosticUsesIt) {
+  rbd_test::TinyDataset spec;
+  spec.n = 10;
+  spec.steps = 9;
+  const std::string data = root_ + "/data", scrambled = root_ + "/scrambled";
+  rbd_test::write_tiny_dataset(data, spec);
+  rbd_test::write_tiny_dataset(scrambled, spec);
+  scramble_states(scrambled);
+  auto base = [&](const std::string& d, const std::string& run) {
+    tr::TrainOptions o = options(d, root_ + "/" + run);
+    o.epochs = 1;
+    o.batch = 8;
+    o.seq_len = 5;
+    o.curve_minutes = 1e-9;  // the curve reads the truth after every batch
+    return o;
+  };
+  // The paper's losses with the spread prior, and a curriculum with J's own rate.
+  for (int variant = 0; variant < 2; ++variant) {
+    tr::TrainOptions a = base(data, "a" + std::to_string(variant)), b = base(scrambled, "b" + std::to_string(variant));
+    if (variant == 0) {
+      a.w_spread = b.w_spread = 0.5;
+    } else {
+      a.schedule = b.schedule = "until=16,seq=3,ae=1,latent_r=0.1,spread=1; ae=1,dyn=1,latent_r=1,latent_pi=1";
+      a.lr_inertia = b.lr_inertia = 3e-3;
+    }
+    const auto ma = train_and_read(a), mb = train_and_read(b);
+    ASSERT_EQ(ma.size(), mb.size());
+    for (const auto& [name, values] : ma) EXPECT_EQ(values, mb.at(name)) << "variant " << variant << ": " << name;
+    // The curves do see the truth: they differ.
+    std::ifstream ca(a.out_dir + "/learning_curve.jsonl"), cb(b.out_dir + "/learning_curve.jsonl");
+    std::string la, lb;
+    std::getline(ca, la);
+    std::getline(cb, lb);
+    EXPECT_NE(nlohmann::json::parse(la).at("att_enc_mean_deg"), nlohmann::json::parse(lb).at("att_enc_mean_deg"));
+  }
+  // A run that does use the truth gives another model: the comparison above can see a leak.
+  tr::TrainOptions da = base(data, "diag-a"), db = base(scrambled, "diag-b");
+  da.diagnostic = db.diagnostic = "supervised-encoder";
+  const auto ma = train_and_read(da), mb = train_and_read(db);
+  bool differs = false;
+  for (const auto& [name, values] : ma) differs = differs || values != mb.at(name);
+  EXPECT_TRUE(differs);
+  std::ifstream cfg(da.out_dir + "/config.json");
+  EXPECT_EQ(nlohmann::json::parse(cfg).at("diagnostic"), "supervised-encoder");
+}
+
+TEST_F(LearningRuns, SupervisedEncoderCeilingLearnsTheAttitude) {
+  // The ceiling run learns what the self-supervised runs must find: on the
+  // tiny dataset the curve's aligned attitude error falls well below a
+  // random latent's.
+  rbd_test::TinyDataset spec;
+  spec.n = 24;
+  const std::string data = root_ + "/data";
+  rbd_test::write_tiny_dataset(data, spec);
+  tr::TrainOptions o = options(data, root_ + "/run");
+  o.epochs = 15;
+  o.batch = 16;
+  o.seq_len = 4;
+  o.lr = 3e-3;
+  o.curve_minutes = 1e-9;
+  o.diagnostic = "supervised-encoder";
+  tr::run_training(o);
+  const auto lines = curve_lines(o.out_dir);
+  ASSERT_GE(lines.size(), 2u);
+  const double first = lines.front().at("att_enc_median_deg").get<double>();
+  const double last = lines.back().at("att_enc_median_deg").get<double>();
+  std::printf("supervised encoder: aligned median attitude error %.1f -> %.1f deg\n", first, last);
+  EXPECT_LT(last, 25.0);
+  EXPECT_LT(last, 0.5 * first);
+}
+
+TEST_F(LearningRuns, RefusesBadLearningOptions) {
+  rbd_test::TinyDataset spec;
+  const std::string data = root_ + "/data";
+  rbd_test::write_tiny_dataset(data, spec);
+  auto expect_refused = [&](auto change, const char* what) {
+    tr::TrainOptions o = options(data, root_ + "/run-" + std::string(what));
+    o.epochs = 1;
+    o.batch = 8;
+    o.seq_len = 4;
+    change(o);
+    EXPECT_THROW(tr::run_training(o), std::runtime_error) << what;
+  };
+  expect_refused([](tr::TrainOptions& o) { o.diagnostic = "labels"; }, "unknown diagnostic");
+  expect_refused([](tr::TrainOptions& o) { o.diagnostic = "supervised-encoder"; o.model = "hgn"; }, "diagnostic hgn");
+  expect_refused([](tr::TrainOptions& o) { o.schedule = "ae=1"; o.w_spread = 1.0; }, "schedule and weights");
+  expect_refused([](tr::TrainOptions& o) { o.schedule = "until=5,ae=1;latent_r=1"; o.model = "lstm"; }, "latent lstm");
+  expect_refused([](tr::TrainOptions& o) { o.lr_inertia = 1e-3; o.model = "node"; }, "lr-inertia node");
+  expect_refused([](tr::TrainOptions& o) { o.curve_minutes = -1.0; }, "negative curve minutes");
+}
+
+}  // namespace
