@@ -181,6 +181,8 @@ if(RBD_WITH_TORCH)
   target_compile_definitions(trainer_distributed_test PRIVATE RBD_TRAIN_EXE="$<TARGET_FILE:rbd-train>")
   add_dependencies(trainer_distributed_test rbd-train)
   rbd_trainer_test(trainer_learning_test)
+  target_compile_definitions(trainer_learning_test PRIVATE RBD_EXPORT_EXE="$<TARGET_FILE:rbd-export>")
+  add_dependencies(trainer_learning_test rbd-export)
   rbd_trainer_test(trainer_hgn_test)
   target_compile_definitions(trainer_hgn_test PRIVATE RBD_TRAIN_EXE="$<TARGET_FILE:rbd-train>"
                                                       RBD_EVAL_EXE="$<TARGET_FILE:rbd-eval>")

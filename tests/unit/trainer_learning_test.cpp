@@ -10,6 +10,8 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <cstdlib>
+#include <iterator>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -271,6 +273,15 @@ TEST_F(LearningRuns, NoGroundTruthReachesTrainingButTheDiagnosticUsesIt) {
   EXPECT_TRUE(differs);
   std::ifstream cfg(da.out_dir + "/config.json");
   EXPECT_EQ(nlohmann::json::parse(cfg).at("diagnostic"), "supervised-encoder");
+  // rbd-export refuses it: a ceiling is not a model.
+  const std::string log = root_ + "/export.log";
+  const std::string command = std::string(RBD_EXPORT_EXE) + " --run " + da.out_dir + " --out " + root_ + "/model > " +
+                              log + " 2>&1";
+  EXPECT_NE(std::system(command.c_str()), 0);
+  std::ifstream in(log);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("diagnostic run"), std::string::npos) << text;
+  EXPECT_FALSE(fs::exists(root_ + "/model.int8.rbdm"));
 }
 
 TEST_F(LearningRuns, SupervisedEncoderCeilingLearnsTheAttitude) {
