@@ -81,8 +81,11 @@ std::vector<std::int64_t> curve_subset(const std::vector<std::int64_t>& trajecto
 }
 
 CurveProbe::CurveProbe(const Dataset& data, const std::vector<std::int64_t>& trajectories, std::int64_t horizon,
-                       const torch::Device& device)
-    : n_traj_(static_cast<std::int64_t>(trajectories.size())), horizon_(horizon), J_true_(data.meta().J) {
+                       const torch::Device& device, bool decoder_ceiling)
+    : n_traj_(static_cast<std::int64_t>(trajectories.size())),
+      horizon_(horizon),
+      decoder_ceiling_(decoder_ceiling),
+      J_true_(data.meta().J) {
   if (trajectories.empty()) throw std::runtime_error("learning curve: no validation trajectories");
   if (horizon + 2 > data.frames()) {
     throw std::runtime_error("learning curve: horizon " + std::to_string(horizon) + " needs " +
@@ -117,6 +120,10 @@ json CurveProbe::measure(SequenceModel* model, HgnModel* hgn) const {
   const Tensor recon = model->decode(R_ae.flatten(0, 1)).clamp(0.0, 1.0).view_as(frames_);
   out["pred_mse_x1e3"] = 1e3 * (pred - target).pow(2).mean().item<double>();
   out["ae_mse_x1e3"] = 1e3 * (recon - frames_).pow(2).mean().item<double>();
+  if (decoder_ceiling_) {
+    const Tensor from_truth = model->decode(truth_.to(frames_.device()).to(torch::kFloat32).flatten(0, 1)).clamp(0.0, 1.0);
+    out["decoder_ceiling_mse_x1e3"] = 1e3 * (from_truth.view_as(frames_) - frames_).pow(2).mean().item<double>();
+  }
 
   // Attitudes: one alignment for the subset, then one per trajectory.
   const std::vector<Eigen::Matrix3d> latent = to_matrices(R_ae), truth = to_matrices(truth_);
@@ -188,20 +195,22 @@ LossTerms diagnostic_losses(SequenceModel& model, const Tensor& windows, const T
 CurveRecorder::CurveRecorder(std::string path, double every_minutes, std::unique_ptr<CurveProbe> probe)
     : path_(std::move(path)), every_minutes_(every_minutes), probe_(std::move(probe)) {}
 
-void CurveRecorder::keep_up_to(std::int64_t windows_seen) const {
-  std::ifstream in(path_);
+void keep_jsonl_lines_up_to(const std::string& path, const char* key, std::int64_t last) {
+  std::ifstream in(path);
   if (!in) return;
   std::string line, kept;
   while (std::getline(in, line)) {
     if (line.empty()) continue;
     try {
-      if (json::parse(line).at("windows_seen").get<std::int64_t>() <= windows_seen) kept += line + "\n";
+      if (json::parse(line).at(key).get<std::int64_t>() <= last) kept += line + "\n";
     } catch (const std::exception&) {
       // A torn last line from an interrupted write: dropped.
     }
   }
-  rbd::host::write_file_atomic(path_, kept);
+  rbd::host::write_file_atomic(path, kept);
 }
+
+void CurveRecorder::keep_up_to(std::int64_t windows_seen) const { keep_jsonl_lines_up_to(path_, "windows_seen", windows_seen); }
 
 bool CurveRecorder::due(double train_seconds) const {
   return enabled() && (last_seconds_ < 0.0 || train_seconds - last_seconds_ >= 60.0 * every_minutes_);

@@ -49,11 +49,14 @@ std::vector<Eigen::Matrix3d> to_matrices(const torch::Tensor& R);
 //   ae_mse_x1e3, pred_mse_x1e3       autoencoder and predicted-frame pixel MSE
 //                                    over t = 2 .. horizon+1;
 //   hold_mse_x1e3                    holding frame 1 (a reference, constant).
+//   decoder_ceiling_mse_x1e3         decode(true attitude) vs the frames, for a
+//                                    supervised-decoder ceiling only (its latent
+//                                    frame is the truth's by construction).
 // hgn has no rotation latent: only pred_mse_x1e3 and hold_mse_x1e3.
 class CurveProbe {
  public:
   CurveProbe(const Dataset& data, const std::vector<std::int64_t>& trajectories, std::int64_t horizon,
-             const torch::Device& device);
+             const torch::Device& device, bool decoder_ceiling = false);
   // Evaluates in eval mode without gradient and leaves the module in eval
   // mode (the caller switches back to train()). Exactly one of the two is set.
   nlohmann::json measure(SequenceModel* model, HgnModel* hgn) const;
@@ -61,6 +64,7 @@ class CurveProbe {
 
  private:
   std::int64_t n_traj_ = 0, horizon_ = 0;
+  bool decoder_ceiling_ = false;
   torch::Tensor frames_;                 // (n, horizon+2, 3, 28, 28)
   torch::Tensor truth_;                  // (n, horizon+2, 3, 3) float64, CPU
   std::array<double, 9> J_true_{};
@@ -83,6 +87,11 @@ LossTerms diagnostic_losses(SequenceModel& model, const torch::Tensor& windows, 
 }  // namespace rbd::trainer
 
 namespace rbd::trainer {
+
+// Rewrites a JSON-lines file (atomically) keeping the lines whose integer
+// `key` is <= last; unreadable lines (a torn last line) are dropped. A missing
+// file is left missing.
+void keep_jsonl_lines_up_to(const std::string& path, const char* key, std::int64_t last);
 
 // Appends CurveProbe points to <run>/learning_curve.jsonl every
 // `every_minutes` of training time (0: never); on --resume the points past

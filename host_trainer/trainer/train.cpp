@@ -308,21 +308,6 @@ json fixed_value(const json& config, const char* key) {
   return config.value(key, json());
 }
 
-void rewrite_metrics_up_to(const std::string& path, std::int64_t last_epoch) {
-  if (!fs::exists(path)) return;
-  std::ifstream in(path);
-  std::string line, kept;
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    try {
-      if (json::parse(line).at("epoch").get<std::int64_t>() <= last_epoch) kept += line + "\n";
-    } catch (const std::exception&) {
-      // A torn last line from an interrupted write: dropped.
-    }
-  }
-  rbd::host::write_file_atomic(path, kept);
-}
-
 void append_line(const std::string& path, const std::string& line) {
   std::ofstream out(path, std::ios::app);
   out << line << "\n";
@@ -582,11 +567,12 @@ TrainSummary run_training(const TrainOptions& o) {
   CurveRecorder curves(run + "/learning_curve.jsonl", writer ? o.curve_minutes : 0.0,
                        writer && o.curve_minutes > 0.0
                            ? std::make_unique<CurveProbe>(data, curve_subset(split.val, o.curve_trajectories),
-                                                          std::min(o.curve_horizon, data.frames() - 2), device)
+                                                          std::min(o.curve_horizon, data.frames() - 2), device,
+                                                          diagnostic == Diagnostic::kSupervisedDecoder)
                            : nullptr);
   if (o.resume) {
     pos = load_checkpoint(last_path, model, optimizer, device);
-    if (writer) rewrite_metrics_up_to(metrics_path, pos.epoch);
+    if (writer) keep_jsonl_lines_up_to(metrics_path, "epoch", pos.epoch);
     if (writer) curves.keep_up_to(pos.windows_seen);
     curves.set_last(pos.train_seconds, pos.windows_seen);
   }

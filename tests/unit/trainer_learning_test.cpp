@@ -133,6 +133,23 @@ class LearningRuns : public rbd_test::TrainerRunTest {
  protected:
   LearningRuns() : TrainerRunTest("rbd_trainer_learning_") {}
 
+  // A diagnostic run on a tiny dataset of n trajectories, a curve point per batch.
+  std::vector<nlohmann::json> ceiling_curve(const std::string& diagnostic, int n, int epochs) {
+    rbd_test::TinyDataset spec;
+    spec.n = n;
+    const std::string data = root_ + "/data";
+    rbd_test::write_tiny_dataset(data, spec);
+    tr::TrainOptions o = options(data, root_ + "/run");
+    o.epochs = epochs;
+    o.batch = 16;
+    o.seq_len = 4;
+    o.lr = 3e-3;
+    o.curve_minutes = 1e-9;
+    o.diagnostic = diagnostic;
+    tr::run_training(o);
+    return curve_lines(o.out_dir);
+  }
+
   std::vector<nlohmann::json> curve_lines(const std::string& run) {
     std::ifstream in(run + "/learning_curve.jsonl");
     std::vector<nlohmann::json> out;
@@ -285,28 +302,29 @@ TEST_F(LearningRuns, NoGroundTruthReachesTrainingButTheDiagnosticUsesIt) {
 }
 
 TEST_F(LearningRuns, SupervisedEncoderCeilingLearnsTheAttitude) {
-  // The ceiling run learns what the self-supervised runs must find: on the
-  // tiny dataset the curve's aligned attitude error falls well below a
-  // random latent's.
-  rbd_test::TinyDataset spec;
-  spec.n = 24;
-  const std::string data = root_ + "/data";
-  rbd_test::write_tiny_dataset(data, spec);
-  tr::TrainOptions o = options(data, root_ + "/run");
-  o.epochs = 15;
-  o.batch = 16;
-  o.seq_len = 4;
-  o.lr = 3e-3;
-  o.curve_minutes = 1e-9;
-  o.diagnostic = "supervised-encoder";
-  tr::run_training(o);
-  const auto lines = curve_lines(o.out_dir);
+  // The ceiling learns what the self-supervised runs must find: on the tiny
+  // dataset the curve's aligned attitude error falls well below a random
+  // latent's.
+  const auto lines = ceiling_curve("supervised-encoder", 24, 15);
   ASSERT_GE(lines.size(), 2u);
   const double first = lines.front().at("att_enc_median_deg").get<double>();
   const double last = lines.back().at("att_enc_median_deg").get<double>();
   std::printf("supervised encoder: aligned median attitude error %.1f -> %.1f deg\n", first, last);
   EXPECT_LT(last, 25.0);
   EXPECT_LT(last, 0.5 * first);
+}
+
+TEST_F(LearningRuns, SupervisedDecoderCeilingReconstructsFromTheTruth) {
+  const auto lines = ceiling_curve("supervised-decoder", 16, 6);
+  ASSERT_GE(lines.size(), 2u);
+  ASSERT_TRUE(lines.front().contains("decoder_ceiling_mse_x1e3"));
+  const double first = lines.front().at("decoder_ceiling_mse_x1e3").get<double>();
+  const double last = lines.back().at("decoder_ceiling_mse_x1e3").get<double>();
+  std::printf("supervised decoder: pixel MSE x1e3 from the true attitude %.2f -> %.2f\n", first, last);
+  EXPECT_LT(last, 0.75 * first);
+  EXPECT_NEAR(lines.back().at("att_enc_median_deg").get<double>(), lines.front().at("att_enc_median_deg").get<double>(),
+              1e-9)
+      << "the decoder ceiling trains the decoder alone";
 }
 
 TEST_F(LearningRuns, RefusesBadLearningOptions) {
