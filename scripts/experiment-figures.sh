@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# Redraws the figures of docs/experiments.md from the learning curves kept in
+# docs/experiments/curves/ (copies of the runs' learning_curve.jsonl).
+#
+#   scripts/experiment-figures.sh            draw into docs/img/experiments/
+#   scripts/experiment-figures.sh --collect  first copy runs/prism-*/learning_curve.jsonl there
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+CURVES="$ROOT/docs/experiments/curves"
+OUT="$ROOT/docs/img/experiments"
+PLOT="$ROOT/build/${RBD_PRESET:-host-release}/bin/rbd-plot"
+
+case "${1:-}" in
+  --collect)
+    mkdir -p "$CURVES"
+    for run in "$ROOT"/runs/prism-*/; do
+      [ -f "$run/learning_curve.jsonl" ] && cp "$run/learning_curve.jsonl" "$CURVES/$(basename "$run").jsonl"
+    done
+    ;;
+  "") ;;
+  -h|--help) sed -n '2,6p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+  *) echo "experiment-figures: unknown option '$1' (try --help)" >&2; exit 2 ;;
+esac
+[ -x "$PLOT" ] || { echo "experiment-figures: $PLOT missing (./rbd build first)" >&2; exit 1; }
+mkdir -p "$OUT"
+
+curve() { echo "$1=$CURVES/prism-$2.jsonl"; }
+main=("$(curve ceiling-encoder ceiling-encoder)" "$(curve control control)" "$(curve E1-rotate e1-rotate)"
+      "$(curve E2-encoder-first e2-encoder-first)" "$(curve E3-priors-only e3-rotate-only)"
+      "$(curve E4-seq3 e4-short-windows)" "$(curve E5-seq20 e5-long-windows)")
+seeds=("$(curve E2-seed0 e2-encoder-first)" "$(curve E6-seed1 e6-encoder-only-seed1)"
+       "$(curve E6-seed2 e6-encoder-only-seed2)")
+
+"$PLOT" --curves --metric att_enc_median_deg --x windows_seen --y-label "deg" \
+  --title "prism: aligned encoder attitude error, median (32 validation trajectories)" \
+  --out "$OUT/attitude-median.png" "${main[@]}"
+"$PLOT" --curves --metric att_enc_traj_median_deg --x windows_seen --y-label "deg" \
+  --title "prism: encoder attitude error, alignment per trajectory, median" \
+  --out "$OUT/attitude-per-trajectory.png" "${main[@]}"
+"$PLOT" --curves --metric att_enc_median_deg --x windows_seen --y-label "deg" \
+  --title "prism: E2's first stage, three seeds (split and initial weights differ)" \
+  --out "$OUT/attitude-seeds.png" "${seeds[@]}"
+"$PLOT" --curves --metric J_m0,J_m1 --x windows_seen --y-label "normalised moment (truth 0.25, 0.85)" \
+  --title "prism control: the learned J's normalised principal moments" \
+  --out "$OUT/control-J.png" "$CURVES/prism-control.jsonl"
+"$PLOT" --curves --metric ae_mse_x1e3,pred_mse_x1e3,decoder_ceiling_mse_x1e3 --x windows_seen --y-label "pixel MSE x1e3" \
+  --title "prism: decoder ceiling (decode of the true attitude)" \
+  --out "$OUT/decoder-ceiling.png" "$CURVES/prism-ceiling-decoder.jsonl" 2>/dev/null ||
+  "$PLOT" --curves --metric decoder_ceiling_mse_x1e3 --x windows_seen --y-label "pixel MSE x1e3" \
+    --title "prism: decoder ceiling (decode of the true attitude)" \
+    --out "$OUT/decoder-ceiling.png" "ceiling=$CURVES/prism-ceiling-decoder.jsonl"
+"$PLOT" --curves --metric pred_mse_x1e3 --x windows_seen --y-label "pixel MSE x1e3" \
+  --title "prism: 30-step predicted-frame pixel MSE (hold frame 1: 71.8)" \
+  --out "$OUT/pred-mse.png" "$(curve control control)" "$(curve E2-encoder-first e2-encoder-first)"
