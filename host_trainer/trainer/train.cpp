@@ -471,9 +471,10 @@ TrainSummary run_training(const TrainOptions& o) {
   LossWeights w;
   json loss_weights;
   if (kind == ModelKind::kHgn) {
-    if (!o.loss_preset.empty() || o.w_ae >= 0 || o.w_dyn >= 0 || o.w_latent_r >= 0 || o.w_latent_pi >= 0) {
+    if (!o.loss_preset.empty() || o.w_ae >= 0 || o.w_dyn >= 0 || o.w_latent_r >= 0 || o.w_latent_pi >= 0 ||
+        o.w_spread >= 0 || o.w_rotate >= 0) {
       throw std::runtime_error("--model hgn has its own loss (reconstruction + beta KL, docs/training.md): "
-                               "--loss-preset and --w-ae/--w-dyn/--w-latent-r/--w-latent-pi do not apply to it");
+                               "--loss-preset and --w-* do not apply to it");
     }
     preset = "hgn";
     loss_weights = {{"recon", 1.0}, {"kl", kHgnKlWeight}};

@@ -345,6 +345,7 @@ TEST_F(LearningRuns, RefusesBadLearningOptions) {
   expect_refused([](tr::TrainOptions& o) { o.schedule = "until=5,ae=1;latent_r=1"; o.model = "lstm"; }, "latent lstm");
   expect_refused([](tr::TrainOptions& o) { o.lr_inertia = 1e-3; o.model = "node"; }, "lr-inertia node");
   expect_refused([](tr::TrainOptions& o) { o.curve_minutes = -1.0; }, "negative curve minutes");
+  expect_refused([](tr::TrainOptions& o) { o.model = "hgn"; o.w_rotate = 1.0; }, "rotate hgn");
 }
 
 }  // namespace
