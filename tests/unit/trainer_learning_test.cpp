@@ -241,9 +241,18 @@ void scramble_states(const std::string& dir) {
   }
 }
 
+// The last and the best checkpoint's tensors, by name ("last/..." and
+// "best/..."): the best one is chosen by the validation L_dyn, so a truth
+// that reached that choice would show here.
 std::map<std::string, std::vector<float>> train_and_read(tr::TrainOptions o) {
   tr::run_training(o);
-  return tr::read_checkpoint_tensors(o.out_dir + "/checkpoint_last.pt");
+  std::map<std::string, std::vector<float>> out;
+  for (const char* which : {"last", "best"}) {
+    for (auto& [name, values] : tr::read_checkpoint_tensors(o.out_dir + "/checkpoint_" + which + ".pt")) {
+      out[std::string(which) + "/" + name] = std::move(values);
+    }
+  }
+  return out;
 }
 
 TEST_F(LearningRuns, NoGroundTruthReachesTrainingButTheDiagnosticUsesIt) {
@@ -256,7 +265,7 @@ TEST_F(LearningRuns, NoGroundTruthReachesTrainingButTheDiagnosticUsesIt) {
   scramble_states(scrambled);
   auto base = [&](const std::string& d, const std::string& run) {
     tr::TrainOptions o = options(d, root_ + "/" + run);
-    o.epochs = 1;
+    o.epochs = 3;  // three best-checkpoint decisions
     o.batch = 8;
     o.seq_len = 5;
     o.curve_minutes = 1e-9;  // the curve reads the truth after every batch
