@@ -154,6 +154,8 @@ LossTerms HgnModel::forward_window(const Tensor& windows) {
   t.latent_pi = torch::zeros({}, windows.options());
   t.spread = torch::zeros({}, windows.options());
   t.rotate = torch::zeros({}, windows.options());
+  t.consensus = torch::zeros({}, windows.options());
+  t.conservation = torch::zeros({}, windows.options());
   return t;
 }
 

@@ -172,16 +172,22 @@ Diagnostic parse_diagnostic(const std::string& name) {
   if (name.empty()) return Diagnostic::kNone;
   if (name == "supervised-encoder") return Diagnostic::kSupervisedEncoder;
   if (name == "supervised-decoder") return Diagnostic::kSupervisedDecoder;
-  throw std::runtime_error("--diagnostic must be supervised-encoder or supervised-decoder, got '" + name + "'");
+  if (name == "true-inertia") return Diagnostic::kTrueInertia;
+  throw std::runtime_error("--diagnostic must be supervised-encoder, supervised-decoder or true-inertia, got '" + name +
+                           "'");
+}
+
+bool diagnostic_reads_attitudes(Diagnostic mode) {
+  return mode == Diagnostic::kSupervisedEncoder || mode == Diagnostic::kSupervisedDecoder;
 }
 
 LossTerms diagnostic_losses(SequenceModel& model, const Tensor& windows, const Tensor& true_R, Diagnostic mode) {
-  TORCH_CHECK(mode != Diagnostic::kNone, "diagnostic_losses: no diagnostic");
+  TORCH_CHECK(diagnostic_reads_attitudes(mode), "diagnostic_losses: not a supervised diagnostic");
   const Tensor frames = windows.flatten(0, 1);
   const Tensor R = true_R.flatten(0, 1);
   LossTerms t;
   const Tensor zero = torch::zeros({}, windows.options());
-  t.ae = t.dyn = t.latent_r = t.latent_pi = t.spread = t.rotate = t.recon = t.kl = zero;
+  t.ae = t.dyn = t.latent_r = t.latent_pi = t.spread = t.rotate = t.consensus = t.conservation = t.recon = t.kl = zero;
   if (mode == Diagnostic::kSupervisedEncoder) {
     t.total = (model.encode(frames) - R).pow(2).sum({-2, -1}).mean();
   } else {

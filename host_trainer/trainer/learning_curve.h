@@ -79,8 +79,14 @@ std::vector<std::int64_t> curve_subset(const std::vector<std::int64_t>& trajecto
 //   supervised-encoder  mean ||encode(x_t) - R_t||_F^2 over the window's frames;
 //   supervised-decoder  mean pixel MSE of decode(R_t) vs x_t.
 // Such runs are marked in config.json; rbd-export and ./rbd reproduce refuse them.
-enum class Diagnostic { kNone, kSupervisedEncoder, kSupervisedDecoder };
-Diagnostic parse_diagnostic(const std::string& name);  // "" | supervised-encoder | supervised-decoder
+//   true-inertia        J fixed at the dataset's true inertia, the losses those
+//                       of a normal run: what the self-supervised terms reach
+//                       when J is right (not a loss on the attitude).
+enum class Diagnostic { kNone, kSupervisedEncoder, kSupervisedDecoder, kTrueInertia };
+// "" | supervised-encoder | supervised-decoder | true-inertia
+Diagnostic parse_diagnostic(const std::string& name);
+// True for the diagnostics whose loss reads the stored attitudes.
+bool diagnostic_reads_attitudes(Diagnostic mode);
 LossTerms diagnostic_losses(SequenceModel& model, const torch::Tensor& windows, const torch::Tensor& true_R,
                             Diagnostic mode);
 

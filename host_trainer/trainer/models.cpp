@@ -110,7 +110,21 @@ Tensor InertiaImpl::J() {
   return M / M.trace();
 }
 
+void InertiaImpl::fix(const torch::Tensor& J_fixed) {
+  torch::NoGradGuard no_grad;
+  const Tensor L = torch::linalg::cholesky((J_fixed / J_fixed.trace()).to(diag_raw_.dtype()));
+  // J() = M / tr M with M = L L^T and diag(L) = softplus(diag_raw) + 1e-3.
+  diag_raw_.copy_(torch::log(torch::expm1(torch::diagonal(L) - 1e-3)));
+  lower_.copy_(torch::stack({L[1][0], L[2][0], L[2][1]}));
+  diag_raw_.set_requires_grad(false);
+  lower_.set_requires_grad(false);
+}
+
 // ---------------------------------------------------------------- models
+
+void SequenceModel::fix_inertia(const torch::Tensor&) {
+  throw std::runtime_error(model_kind_name(kind_) + " has no learned J to fix (so3 only)");
+}
 
 SequenceModel::SequenceModel(ModelKind kind, double dt, std::int64_t substeps)
     : kind_(kind), dt_(dt), substeps_(substeps) {
@@ -142,6 +156,7 @@ class So3Model : public SequenceModel {
   }
 
   Tensor inertia() override { return inertia_->J(); }
+  void fix_inertia(const Tensor& J) override { inertia_->fix(J); }
 
  private:
   Inertia inertia_{nullptr};
@@ -257,6 +272,38 @@ Tensor rotate_images_about_camera_axis(const Tensor& images, const Tensor& phi) 
                         F::GridSampleFuncOptions().mode(torch::kBilinear).padding_mode(torch::kZeros).align_corners(false));
 }
 
+Tensor consensus_loss(SequenceModel& model, const Tensor& R_ae) {
+  const std::int64_t B = R_ae.size(0), L = R_ae.size(1);
+  const Tensor first = R_ae.narrow(1, 0, L - 1).flatten(0, 1);   // frame k of pair k
+  const Tensor second = R_ae.narrow(1, 1, L - 1).flatten(0, 1);  // frame k+1
+  // forward[b][k][s-1] ~ frame k+s, backward[b][k][s-1] ~ frame k+1-s.
+  const Tensor forward = model.predict(first, second, L - 1).inertial_R_body.view({B, L - 1, L - 1, 3, 3});
+  const Tensor backward = model.predict(second, first, L - 1).inertial_R_body.view({B, L - 1, L - 1, 3, 3});
+  std::vector<Tensor> hypotheses;
+  for (std::int64_t k = 0; k + 1 < L; ++k) {
+    const Tensor before = backward.select(1, k).narrow(1, 0, k + 1).flip({1});  // frames 0 .. k
+    const Tensor after = forward.select(1, k).narrow(1, 0, L - 1 - k);          // frames k+1 .. L-1
+    hypotheses.push_back(torch::cat({before, after}, 1));
+  }
+  const Tensor err = (torch::stack(hypotheses, 1) - R_ae.unsqueeze(1)).pow(2).sum({-2, -1});  // (B, L-1, L)
+  const Tensor best = std::get<0>(err.detach().median(-1)).argmin(1);                          // (B)
+  return err.gather(1, best.view({B, 1, 1}).expand({B, 1, L})).mean();
+}
+
+Tensor conservation_loss(SequenceModel& model, const Tensor& R_ae) {
+  const std::int64_t L = R_ae.size(1);
+  const Tensor J = model.inertia();
+  const Tensor R_t = R_ae.narrow(1, 0, L - 1), R_t1 = R_ae.narrow(1, 1, L - 1);
+  const Tensor omega_body = body_angular_velocity(R_t, R_t1, model.dt());       // (B, L-1, 3)
+  const Tensor pi_body = momentum_from_angular_velocity(omega_body, J);
+  const Tensor h_inertial = torch::matmul(0.5 * (R_t + R_t1), pi_body.unsqueeze(-1)).squeeze(-1);
+  const Tensor energy = (omega_body * pi_body).sum(-1);                          // (B, L-1)
+  constexpr double kTiny = 1e-12;  // a window at rest has no direction to hold
+  const Tensor h_var = (h_inertial - h_inertial.mean(1, true)).pow(2).sum(-1).mean(1);
+  const Tensor e_var = (energy - energy.mean(1, true)).pow(2).mean(1);
+  return (h_var / (h_inertial.pow(2).sum(-1).mean(1) + kTiny) + e_var / (energy.pow(2).mean(1) + kTiny)).mean();
+}
+
 LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const LossWeights& weights, bool report_unused) {
   TORCH_CHECK(windows.dim() == 5 && windows.size(1) >= 3, "compute_losses: expected (B, L>=3, 3, H, W), got ",
               windows.sizes());
@@ -264,8 +311,13 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const Loss
   const std::int64_t L = windows.size(1);
   const Tensor frames = windows.flatten(0, 1);                     // (B L, 3, H, W)
   const Tensor R_ae = model.encode(frames).view({B, L, 3, 3});     // encoded latents
-  const LatentRollout dyn = model.predict(R_ae.select(1, 0), R_ae.select(1, 1), L - 1);  // t = 1 .. L-1
-  const Tensor targets_dyn = windows.narrow(1, 1, L - 1);
+  // The rollouts' chunks (B C, K, ...): C = 1, K = L unless rollout_frames cuts the window.
+  const std::int64_t K = weights.rollout_frames >= 3 && weights.rollout_frames < L ? weights.rollout_frames : L;
+  const std::int64_t C = L / K;
+  const Tensor R_chunks = R_ae.narrow(1, 0, C * K).reshape({B * C, K, 3, 3});
+  const Tensor window_chunks = windows.narrow(1, 0, C * K).reshape({B * C, K, windows.size(2), windows.size(3), windows.size(4)});
+  const LatentRollout dyn = model.predict(R_chunks.select(1, 0), R_chunks.select(1, 1), K - 1);  // t = 1 .. K-1
+  const Tensor targets_dyn = window_chunks.narrow(1, 1, K - 1);
 
   LossTerms t;
   const Tensor unused = torch::zeros({}, windows.options());
@@ -277,22 +329,28 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const Loss
   });
   if (model.kind() == ModelKind::kSo3) {
     t.latent_r = term(weights.latent_r, [&] {
-      const Tensor rel = torch::matmul(R_ae.narrow(1, 1, L - 1).transpose(-1, -2), dyn.inertial_R_body);
+      const Tensor rel = torch::matmul(R_chunks.narrow(1, 1, K - 1).transpose(-1, -2), dyn.inertial_R_body);
       return (torch::eye(3, rel.options()) - rel).pow(2).sum({-2, -1}).mean();
     });
+    // Reported only when used, as rotate: it costs 2 (L-1) rollouts.
+    t.consensus = weights.consensus != 0.0 ? consensus_loss(model, R_chunks) : unused;
+    t.conservation = weights.conservation != 0.0 ? conservation_loss(model, R_ae) : unused;
     t.latent_pi = term(weights.latent_pi, [&] {
       const Tensor J = model.inertia();
       // Pi_ae_i for i = 1 .. L-2 from frames (i, i+1), compared with Pi_dyn_i.
       const Tensor omega_ae =
-          body_angular_velocity(R_ae.narrow(1, 1, L - 2), R_ae.narrow(1, 2, L - 2), model.dt());
+          body_angular_velocity(R_chunks.narrow(1, 1, K - 2), R_chunks.narrow(1, 2, K - 2), model.dt());
       const Tensor pi_ae = momentum_from_angular_velocity(omega_ae, J);
-      const Tensor pi_dyn = dyn.pi_body.narrow(1, 0, L - 2);
+      const Tensor pi_dyn = dyn.pi_body.narrow(1, 0, K - 2);
       return ((pi_ae - pi_dyn) * model.dt()).pow(2).sum(-1).mean();
     });
   } else {
-    TORCH_CHECK(weights.latent_r == 0.0 && weights.latent_pi == 0.0,
+    TORCH_CHECK(weights.latent_r == 0.0 && weights.latent_pi == 0.0 && weights.consensus == 0.0 &&
+                    weights.conservation == 0.0,
                 "the latent losses need the so3 model (baselines have no SO(3) dynamics state)");
     t.latent_r = torch::zeros({}, windows.options());
+    t.consensus = torch::zeros({}, windows.options());
+    t.conservation = torch::zeros({}, windows.options());
     t.latent_pi = torch::zeros({}, windows.options());
   }
   t.spread = term(weights.spread, [&] { return R_ae.flatten(0, 1).mean(0).pow(2).sum(); });
@@ -305,7 +363,8 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const Loss
     t.rotate = torch::zeros({}, windows.options());  // reported only when used: it costs an encoder pass
   }
   t.total = weights.ae * t.ae + weights.dyn * t.dyn + weights.latent_r * t.latent_r + weights.latent_pi * t.latent_pi +
-            weights.spread * t.spread + weights.rotate * t.rotate;
+            weights.spread * t.spread + weights.rotate * t.rotate + weights.consensus * t.consensus +
+            weights.conservation * t.conservation;
   t.recon = torch::zeros({}, windows.options());
   t.kl = torch::zeros({}, windows.options());
   return t;

@@ -64,6 +64,9 @@ class InertiaImpl : public torch::nn::Module {
  public:
   InertiaImpl();
   torch::Tensor J();  // (3, 3)
+  // Sets J to `J_fixed` (3, 3, positive definite, any scale: J is normalised
+  // to trace 1) and stops its training (no gradient reaches it).
+  void fix(const torch::Tensor& J_fixed);
 
  private:
   torch::Tensor diag_raw_;
@@ -91,6 +94,8 @@ class SequenceModel : public torch::nn::Module {
   virtual LatentRollout predict(const torch::Tensor& R0, const torch::Tensor& R1, std::int64_t n_steps) = 0;
   // The learned J (so3) or an undefined tensor.
   virtual torch::Tensor inertia() { return {}; }
+  // Fixes J (so3; InertiaImpl::fix); the baselines throw.
+  virtual void fix_inertia(const torch::Tensor& J);
 
  protected:
   ModelKind kind_;
@@ -110,10 +115,17 @@ struct LossWeights {
   double latent_pi = 1.0;
   double spread = 0.0;
   double rotate = 0.0;
+  double consensus = 0.0;
+  double conservation = 0.0;
+  // Frames per rollout (>= 3): dyn, latent_r, latent_pi and consensus cut the
+  // window into chunks of this many frames, each rolled out from its own
+  // first two; frames past the last whole chunk are left out of them. 0 (or
+  // >= L): the whole window, the paper's.
+  std::int64_t rollout_frames = 0;
 };
 
 struct LossTerms {
-  torch::Tensor ae, dyn, latent_r, latent_pi, spread, rotate, total;  // scalars
+  torch::Tensor ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, total;  // scalars
   torch::Tensor recon, kl;                            // hgn's terms (hgn.h); zero for the others
 };
 
@@ -133,6 +145,22 @@ struct LossTerms {
 //             camera axis (inertial z), exact for the geometry, approximate
 //             for the shading (the light is off axis). It ties the latent's
 //             inertial frame to the camera across attitudes far apart.
+//   consensus mean ||R_ae_i - H_i||_F^2, i = 0 .. L-1, with H the best of
+//             L-1 whole-window hypotheses (so3 only): hypothesis k rolls the
+//             dynamics forward from frames (k, k+1) and backward from
+//             (k+1, k) (torque-free motion reversed is torque-free motion with
+//             Omega -> -Omega); the best is the one with the smallest median
+//             frame error. Unlike latent_r, which trusts frames 0 and 1, a
+//             frame that disagrees with the rest of its window is pulled to
+//             the majority's trajectory.
+//   conservation  the integrals of torque-free motion held constant over the
+//             whole window (so3 only): with Omega_t = log(R_t^T R_t+1) / dt and
+//             R_mid = (R_t + R_t+1) / 2, the inertial angular momentum
+//             h_t = R_mid J Omega_t and the energy e_t = Omega_t . J Omega_t;
+//             var_t(h) / mean_t |h|^2 + var_t(e) / mean_t e^2 per window. A
+//             latent folded across a trajectory breaks it wherever the fold
+//             is, however long the trajectory, unlike the rollouts, which
+//             only see a fold inside their window.
 // Terms with weight 0 are computed without gradient (reported only).
 // Images (N, 3, H, W) turned about their centre so that they show the scene
 // after the rotation R_z(phi) about the camera axis (image right = inertial
@@ -140,6 +168,12 @@ struct LossTerms {
 // M = [[cos, -sin], [sin, cos]] in (right, down) coordinates; bilinear, zero
 // (black) outside.
 torch::Tensor rotate_images_about_camera_axis(const torch::Tensor& images, const torch::Tensor& phi);
+
+// The consensus term of compute_losses for encoded attitudes R_ae (B, L, 3, 3),
+// L >= 3, under the model's dynamics (so3).
+torch::Tensor consensus_loss(SequenceModel& model, const torch::Tensor& R_ae);
+// The conservation term for R_ae (B, L, 3, 3), L >= 3, under the model's J (so3).
+torch::Tensor conservation_loss(SequenceModel& model, const torch::Tensor& R_ae);
 
 // R_z(phi), (N) -> (N, 3, 3).
 torch::Tensor rotation_about_z(const torch::Tensor& phi);

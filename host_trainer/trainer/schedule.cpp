@@ -46,6 +46,12 @@ Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
         throw std::runtime_error("--schedule stage '" + text + "': seq must be in [3, --seq-len " +
                                  std::to_string(max_seq_len) + "]");
       }
+    } else if (key == "lr") {
+      st.lr = v;
+      if (!(st.lr > 0.0)) throw std::runtime_error("--schedule stage '" + text + "': lr must be > 0");
+    } else if (key == "roll") {
+      st.rollout_frames = static_cast<std::int64_t>(v);
+      if (st.rollout_frames < 3) throw std::runtime_error("--schedule stage '" + text + "': roll must be >= 3");
     } else if (key == "ae") {
       st.weights.ae = v;
     } else if (key == "dyn") {
@@ -58,14 +64,18 @@ Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
       st.weights.spread = v;
     } else if (key == "rotate") {
       st.weights.rotate = v;
+    } else if (key == "consensus") {
+      st.weights.consensus = v;
+    } else if (key == "conservation") {
+      st.weights.conservation = v;
     } else {
       throw std::runtime_error("--schedule stage '" + text + "': unknown key '" + key +
-                               "' (until, seq, ae, dyn, latent_r, latent_pi, spread, rotate)");
+                               "' (until, seq, lr, roll, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation)");
     }
   }
   if (st.seq_len == 0) st.seq_len = max_seq_len;
   const StageWeights& w = st.weights;
-  if (!(w.ae + w.dyn + w.latent_r + w.latent_pi + w.spread + w.rotate > 0.0)) {
+  if (!(w.ae + w.dyn + w.latent_r + w.latent_pi + w.spread + w.rotate + w.consensus + w.conservation > 0.0)) {
     throw std::runtime_error("--schedule stage '" + text + "': all loss weights are zero");
   }
   return st;

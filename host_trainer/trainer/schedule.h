@@ -8,7 +8,12 @@
 //               every stage but the last needs one, increasing
 //   seq=K       frames per window used in the stage, 3 <= K <= --seq-len (the
 //               first K frames of each window; default --seq-len)
-//   ae, dyn, latent_r, latent_pi, spread, rotate    loss weights (default 0)
+//   lr=X        Adam learning rate of the networks in this stage (default
+//               --lr; J keeps --lr-inertia when that is set)
+//   roll=K      frames per rollout, 3 <= K (models.h LossWeights::rollout_frames;
+//               default: the whole window)
+//   ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation
+//               loss weights (default 0)
 #pragma once
 
 #include <cstdint>
@@ -18,12 +23,15 @@
 namespace rbd::trainer {
 
 struct StageWeights {
-  double ae = 0.0, dyn = 0.0, latent_r = 0.0, latent_pi = 0.0, spread = 0.0, rotate = 0.0;
+  double ae = 0.0, dyn = 0.0, latent_r = 0.0, latent_pi = 0.0, spread = 0.0, rotate = 0.0, consensus = 0.0,
+         conservation = 0.0;
 };
 
 struct Stage {
   std::int64_t until_windows = -1;  // -1: the last stage, to the end
   std::int64_t seq_len = 0;         // 0: the run's --seq-len
+  std::int64_t rollout_frames = 0;  // 0: the whole window
+  double lr = 0.0;                  // 0: the run's --lr
   StageWeights weights;
 };
 

@@ -127,14 +127,15 @@ LossWeights preset_weights(const std::string& preset) {
   throw std::runtime_error("--loss-preset must be all, dyn, dyn-ae or dyn-latent, got '" + preset + "'");
 }
 
-// Sums of total, ae, dyn, latent_r, latent_pi, recon, kl, spread, rotate (in this order).
-constexpr int kTerms = 9;
+// Sums of total, ae, dyn, latent_r, latent_pi, recon, kl, spread, rotate,
+// consensus, conservation (in this order).
+constexpr int kTerms = 11;
 
 struct Accumulator {
-  double sums[kTerms] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+  double sums[kTerms] = {};
   double count = 0;
   void add(const LossTerms& t, double n) {
-    const Tensor v = torch::stack({t.total, t.ae, t.dyn, t.latent_r, t.latent_pi, t.recon, t.kl, t.spread, t.rotate})
+    const Tensor v = torch::stack({t.total, t.ae, t.dyn, t.latent_r, t.latent_pi, t.recon, t.kl, t.spread, t.rotate, t.consensus, t.conservation})
                          .detach().to(torch::kCPU).to(torch::kFloat64);
     for (int i = 0; i < kTerms; ++i) sums[i] += n * v[i].item<double>();
     count += n;
@@ -155,7 +156,8 @@ struct Accumulator {
   }
   EpochLosses mean() const {
     const double c = count > 0 ? count : 1.0;
-    return {sums[0] / c, sums[1] / c, sums[2] / c, sums[3] / c, sums[4] / c, sums[5] / c, sums[6] / c, sums[7] / c, sums[8] / c};
+    return {sums[0] / c, sums[1] / c, sums[2] / c, sums[3] / c, sums[4] / c, sums[5] / c, sums[6] / c, sums[7] / c, sums[8] / c,
+            sums[9] / c, sums[10] / c};
   }
 };
 
@@ -163,7 +165,8 @@ struct Accumulator {
 json losses_json(const EpochLosses& l, ModelKind kind) {
   if (kind == ModelKind::kHgn) return {{"total", l.total}, {"recon", l.recon}, {"kl", l.kl}, {"dyn", l.dyn}};
   return {{"total", l.total}, {"ae", l.ae},   {"dyn", l.dyn}, {"latent_r", l.latent_r}, {"latent_pi", l.latent_pi},
-          {"spread", l.spread}, {"rotate", l.rotate}};
+          {"spread", l.spread}, {"rotate", l.rotate}, {"consensus", l.consensus},
+          {"conservation", l.conservation}};
 }
 
 // The model being trained: so3, lstm or node with the paper's losses
@@ -185,7 +188,7 @@ struct Trainee {
   // Training skips the decoder terms of weight 0; validation reports every term.
   LossTerms losses(const Tensor& windows, const Tensor& true_R, const LossWeights& w, bool training) {
     if (hgn) return hgn->forward_window(windows);
-    if (diagnostic != Diagnostic::kNone) return diagnostic_losses(*sequence, windows, true_R, diagnostic);
+    if (diagnostic_reads_attitudes(diagnostic)) return diagnostic_losses(*sequence, windows, true_R, diagnostic);
     return compute_losses(*sequence, windows, w, /*report_unused=*/!training);
   }
 };
@@ -244,10 +247,11 @@ Position load_checkpoint(const std::string& path, torch::nn::Module& model, torc
   pos.batch_in_epoch = read("batch_in_epoch").item<std::int64_t>();
   pos.best_val_dyn = read("best_val_dyn").item<double>();
   // Sums of the terms, the window count and the skipped batches; checkpoints
-  // written before recon and kl existed hold 5 sums, before spread and rotate 7.
+  // written before recon and kl existed hold 5 sums, before spread and rotate 7,
+  // before consensus 9, before conservation 10.
   const Tensor partial = read("partial_epoch_sums");
   const int terms = static_cast<int>(partial.numel()) - 2;
-  if (terms != 5 && terms != 7 && terms != kTerms) throw std::runtime_error(path + ": partial_epoch_sums has an unknown layout");
+  if (terms != 5 && terms != 7 && terms != 9 && terms != 10 && terms != kTerms) throw std::runtime_error(path + ": partial_epoch_sums has an unknown layout");
   for (int i = 0; i < terms; ++i) pos.partial.sums[i] = partial[i].item<double>();
   pos.partial.count = partial[terms].item<double>();
   pos.skipped = static_cast<std::int64_t>(partial[terms + 1].item<double>());
@@ -342,7 +346,8 @@ EpochLosses validate(Trainee& model, const Dataset& data, const std::vector<Wind
   for (std::size_t i = 0; i < windows.size(); i += static_cast<std::size_t>(batch)) {
     const std::vector<Window> part(windows.begin() + static_cast<std::ptrdiff_t>(i),
                                    windows.begin() + static_cast<std::ptrdiff_t>(std::min(windows.size(), i + static_cast<std::size_t>(batch))));
-    const Tensor truth = model.diagnostic == Diagnostic::kNone ? Tensor() : load_true_attitudes(data, part, seq_len, device);
+    const Tensor truth =
+        diagnostic_reads_attitudes(model.diagnostic) ? load_true_attitudes(data, part, seq_len, device) : Tensor();
     acc.add(model.losses(load_frames(data, part, seq_len, device), truth, weights, false), static_cast<double>(part.size()));
   }
   acc.all_reduce(group);
@@ -394,17 +399,19 @@ std::vector<Stage> run_stages(const TrainOptions& o, ModelKind kind, const LossW
   if (o.schedule.empty()) {
     Stage only;
     only.seq_len = o.seq_len;
-    only.weights = {base.ae, base.dyn, base.latent_r, base.latent_pi, base.spread, base.rotate};
+    only.weights = {base.ae, base.dyn, base.latent_r, base.latent_pi, base.spread, base.rotate, base.consensus,
+                    base.conservation};
     return {only};
   }
   if (kind == ModelKind::kHgn) throw std::runtime_error("--schedule: hgn has its own loss and takes none");
   if (o.loss_preset.size() || o.w_ae >= 0 || o.w_dyn >= 0 || o.w_latent_r >= 0 || o.w_latent_pi >= 0 || o.w_spread >= 0 ||
-      o.w_rotate >= 0) {
+      o.w_rotate >= 0 || o.w_consensus >= 0 || o.w_conservation >= 0) {
     throw std::runtime_error("--schedule gives the loss weights of every stage: not with --loss-preset or --w-*");
   }
   std::vector<Stage> stages = parse_schedule(o.schedule, o.seq_len);
   for (const Stage& st : stages) {
-    if (kind != ModelKind::kSo3 && (st.weights.latent_r != 0.0 || st.weights.latent_pi != 0.0)) {
+    if (kind != ModelKind::kSo3 && (st.weights.latent_r != 0.0 || st.weights.latent_pi != 0.0 || st.weights.consensus != 0.0 ||
+                               st.weights.conservation != 0.0)) {
       throw std::runtime_error("--schedule: the latent losses need the so3 model");
     }
   }
@@ -419,6 +426,9 @@ LossWeights stage_loss_weights(const Stage& st) {
   w.latent_pi = st.weights.latent_pi;
   w.spread = st.weights.spread;
   w.rotate = st.weights.rotate;
+  w.consensus = st.weights.consensus;
+  w.conservation = st.weights.conservation;
+  w.rollout_frames = st.rollout_frames;
   return w;
 }
 
@@ -462,9 +472,12 @@ TrainSummary run_training(const TrainOptions& o) {
   if (o.curve_trajectories < 1) throw std::runtime_error("--curve-trajectories must be >= 1");
   if (o.curve_horizon < 1) throw std::runtime_error("--curve-horizon must be >= 1");
   const Diagnostic diagnostic = parse_diagnostic(o.diagnostic);
-  if (diagnostic != Diagnostic::kNone && (kind == ModelKind::kHgn || !o.schedule.empty())) {
+  if (diagnostic_reads_attitudes(diagnostic) && (kind == ModelKind::kHgn || !o.schedule.empty())) {
     throw std::runtime_error("--diagnostic " + o.diagnostic +
                              " trains an SO(3) encoder or decoder against the truth: not with --model hgn or --schedule");
+  }
+  if (diagnostic == Diagnostic::kTrueInertia && kind != ModelKind::kSo3) {
+    throw std::runtime_error("--diagnostic true-inertia fixes the so3 model's J: not with --model " + o.model);
   }
 
   std::string preset;
@@ -472,7 +485,7 @@ TrainSummary run_training(const TrainOptions& o) {
   json loss_weights;
   if (kind == ModelKind::kHgn) {
     if (!o.loss_preset.empty() || o.w_ae >= 0 || o.w_dyn >= 0 || o.w_latent_r >= 0 || o.w_latent_pi >= 0 ||
-        o.w_spread >= 0 || o.w_rotate >= 0) {
+        o.w_spread >= 0 || o.w_rotate >= 0 || o.w_consensus >= 0 || o.w_conservation >= 0) {
       throw std::runtime_error("--model hgn has its own loss (reconstruction + beta KL, docs/training.md): "
                                "--loss-preset and --w-* do not apply to it");
     }
@@ -487,16 +500,20 @@ TrainSummary run_training(const TrainOptions& o) {
     if (o.w_latent_pi >= 0) w.latent_pi = o.w_latent_pi;
     if (o.w_spread >= 0) w.spread = o.w_spread;
     if (o.w_rotate >= 0) w.rotate = o.w_rotate;
-    if (kind != ModelKind::kSo3 && (w.latent_r != 0.0 || w.latent_pi != 0.0)) {
+    if (o.w_consensus >= 0) w.consensus = o.w_consensus;
+    if (o.w_conservation >= 0) w.conservation = o.w_conservation;
+    if (kind != ModelKind::kSo3 && (w.latent_r != 0.0 || w.latent_pi != 0.0 || w.consensus != 0.0 || w.conservation != 0.0)) {
       throw std::runtime_error("--model " + o.model +
                                ": the latent losses need the so3 model; use --loss-preset dyn or dyn-ae (default)");
     }
     if (!o.schedule.empty()) preset = "schedule";
-    if (!(w.ae + w.dyn + w.latent_r + w.latent_pi + w.spread + w.rotate > 0.0)) throw std::runtime_error("all loss weights are zero");
+    if (!(w.ae + w.dyn + w.latent_r + w.latent_pi + w.spread + w.rotate + w.consensus + w.conservation > 0.0)) throw std::runtime_error("all loss weights are zero");
     loss_weights = {{"ae", w.ae}, {"dyn", w.dyn}, {"latent_r", w.latent_r}, {"latent_pi", w.latent_pi}};
     // Runs from before the spread and rotate terms stay resumable.
     if (w.spread != 0.0) loss_weights["spread"] = w.spread;
     if (w.rotate != 0.0) loss_weights["rotate"] = w.rotate;
+    if (w.consensus != 0.0) loss_weights["consensus"] = w.consensus;
+    if (w.conservation != 0.0) loss_weights["conservation"] = w.conservation;
     if (!o.schedule.empty()) loss_weights = "per stage (schedule)";
   }
   const std::vector<Stage> stages = run_stages(o, kind, w);
@@ -559,6 +576,9 @@ TrainSummary run_training(const TrainOptions& o) {
   // Model and optimiser; the initial weights depend on the seed alone.
   torch::manual_seed(o.seed);
   Trainee trainee(kind, meta.dt, o.substeps, diagnostic);
+  if (diagnostic == Diagnostic::kTrueInertia) {
+    trainee.sequence->fix_inertia(torch::tensor(std::vector<double>(meta.J.begin(), meta.J.end())).view({3, 3}));
+  }
   torch::nn::Module& model = trainee.module();
   model.to(device);
   const std::unique_ptr<torch::optim::Adam> optimizer_owner = make_optimizer(model, o);
@@ -662,6 +682,8 @@ TrainSummary run_training(const TrainOptions& o) {
       const auto batch_start = std::chrono::steady_clock::now();
       const Stage& stage = stages[stage_index(stages, pos.windows_seen)];
       const LossWeights stage_w = stage_loss_weights(stage);
+      // Group 0 holds the networks (and J unless --lr-inertia gave it a group).
+      static_cast<torch::optim::AdamOptions&>(optimizer.param_groups()[0].options()).lr(stage.lr > 0.0 ? stage.lr : o.lr);
       const std::int64_t g0 = b * global_batch, g1 = std::min(n_windows, g0 + global_batch);
       const std::int64_t mine0 = std::min(g1, g0 + group.rank() * o.batch), mine1 = std::min(g1, mine0 + o.batch);
       const double n_global = static_cast<double>(g1 - g0);
@@ -675,7 +697,8 @@ TrainSummary run_training(const TrainOptions& o) {
           part.push_back(train_windows[static_cast<std::size_t>(order[static_cast<std::size_t>(i)])]);
         }
         const Tensor frames = load_frames(data, part, stage.seq_len, device);
-        const Tensor truth = diagnostic == Diagnostic::kNone ? Tensor() : load_true_attitudes(data, part, stage.seq_len, device);
+        const Tensor truth =
+            diagnostic_reads_attitudes(diagnostic) ? load_true_attitudes(data, part, stage.seq_len, device) : Tensor();
         const LossTerms terms = trainee.losses(frames, truth, stage_w, true);
         good = std::isfinite(terms.total.item<double>());
         if (!good) break;
@@ -756,7 +779,9 @@ TrainSummary run_training(const TrainOptions& o) {
             kind == ModelKind::kHgn
                 ? "recon " + fmt("%.3g", m.recon) + " kl " + fmt("%.3g", m.kl) + " dyn " + fmt("%.3g", m.dyn)
                 : "ae " + fmt("%.3g", m.ae) + " dyn " + fmt("%.3g", m.dyn) + " R " + fmt("%.3g", m.latent_r) +
-                      " Pi " + fmt("%.3g", m.latent_pi);
+                      " Pi " + fmt("%.3g", m.latent_pi) +
+                      (m.consensus != 0.0 ? " cons " + fmt("%.3g", m.consensus) : std::string()) +
+                      (m.conservation != 0.0 ? " h,e " + fmt("%.3g", m.conservation) : std::string());
         bar.update(b + 1, "loss " + fmt("%.4g", m.total) + " (" + terms + ") " +
                               fmt("%.1f", epoch_windows / std::max(secs, 1e-9)) + " windows/s" + curve_text);
       }

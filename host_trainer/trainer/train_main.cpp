@@ -49,14 +49,21 @@ int main(int argc, char** argv) {
   app.add_option("--w-rotate", o.w_rotate,
                  "weight of the in-plane rotation term: encode(image turned by phi) = R_z(phi) encode(image) "
                  "(default 0)");
+  app.add_option("--w-consensus", o.w_consensus,
+                 "weight of the consensus term: every frame against the window's best rollout from one of its "
+                 "frame pairs (so3 only; default 0)");
+  app.add_option("--w-conservation", o.w_conservation,
+                 "weight of the conservation term: inertial angular momentum and energy constant over the window "
+                 "(so3 only; default 0)");
   app.add_option("--schedule", o.schedule,
-                 "curriculum: stages 'until=WINDOWS,seq=K,ae=W,dyn=W,latent_r=W,latent_pi=W,spread=W,rotate=W;...' "
+                 "curriculum: stages 'until=WINDOWS,seq=K,ae=W,dyn=W,latent_r=W,latent_pi=W,spread=W,rotate=W,consensus=W,conservation=W,roll=K;...' "
                  "(docs/training.md); replaces --loss-preset and --w-*");
   app.add_option("--lr-inertia", o.lr_inertia, "Adam learning rate of J (so3); 0: --lr")->capture_default_str();
   app.add_option("--diagnostic", o.diagnostic,
-                 "a ceiling trained against the TRUE attitudes (supervised-encoder | supervised-decoder): for "
+                 "a reference run that reads the TRUTH: supervised-encoder | supervised-decoder (trained against "
+                 "the true attitudes) or true-inertia (J fixed at the true inertia, the normal losses); for "
                  "reference curves only; rbd-export and ./rbd reproduce refuse such runs")
-      ->check(CLI::IsMember({"supervised-encoder", "supervised-decoder"}));
+      ->check(CLI::IsMember({"supervised-encoder", "supervised-decoder", "true-inertia"}));
   auto* curve = app.add_option_group("Learning curve", "validation figures against the truth while training "
                                                        "(learning_curve.jsonl; never used by a loss)");
   curve->add_option("--curve-minutes", o.curve_minutes, "a point every this many minutes of training (0: none)")

@@ -58,6 +58,15 @@ TEST(Schedule, RefusesMalformedSchedules) {
                           "until=5,ae=1;ae=-1", "until=5,ae=x;ae=1", "seq=2,ae=1", "seq=11,ae=1", "dyn=0", "ae"}) {
     EXPECT_THROW(tr::parse_schedule(bad, 10), std::runtime_error) << bad;
   }
+  for (const char* bad : {"roll=2,ae=1", "lr=0,ae=1", "lr=-1e-3,ae=1", "conservation=0"}) {
+    EXPECT_THROW(tr::parse_schedule(bad, 10), std::runtime_error) << bad;
+  }
+  const auto fields = tr::parse_schedule("lr=2e-4,roll=5,consensus=1,conservation=0.5", 10);
+  EXPECT_EQ(fields[0].lr, 2e-4);
+  EXPECT_EQ(fields[0].rollout_frames, 5);
+  EXPECT_EQ(fields[0].weights.consensus, 1.0);
+  EXPECT_EQ(fields[0].weights.conservation, 0.5);
+  EXPECT_EQ(tr::parse_schedule("ae=1", 10)[0].lr, 0.0);  // the run's --lr
 }
 
 // ------------------------------------------------------------ spread prior
@@ -125,6 +134,84 @@ TEST(InPlaneRotation, TurnsTheImageAsTheSceneTurnsAboutTheCameraAxis) {
   const torch::Tensor Rz = tr::rotation_about_z(torch::tensor({0.3f, -2.0f}));
   EXPECT_TRUE(torch::allclose(Rz.matmul(Rz.transpose(1, 2)), torch::eye(3).expand({2, 3, 3}), 1e-6, 1e-6));
   EXPECT_NEAR(Rz[0][1][0].item<double>(), std::sin(0.3), 1e-6);  // counter-clockwise about +z
+}
+
+// ------------------------------------------------------------ consensus
+
+// A window that the model's own dynamics generate: frames 0, 1 given, 2 .. L-1
+// rolled out from them (consistent up to the two-frame estimate of Omega).
+torch::Tensor consistent_window(tr::SequenceModel& model, std::int64_t L) {
+  torch::manual_seed(11);
+  const torch::Tensor Q = std::get<0>(torch::linalg::qr(torch::randn({3, 3})));
+  const torch::Tensor R0 = (Q * torch::det(Q)).unsqueeze(0);
+  const torch::Tensor omega_body = torch::tensor({{40.0f, -90.0f, 60.0f}});  // rad/s, about 6 deg per frame
+  const torch::Tensor R1 = R0.matmul(torch::linalg::matrix_exp(
+      torch::stack({torch::zeros({}), -omega_body[0][2], omega_body[0][1], omega_body[0][2], torch::zeros({}),
+                    -omega_body[0][0], -omega_body[0][1], omega_body[0][0], torch::zeros({})})
+          .view({1, 3, 3}) * model.dt()));
+  const torch::Tensor rest = model.predict(R0, R1, L - 1).inertial_R_body;  // frames 1 .. L-1
+  return torch::cat({R0.unsqueeze(1), rest}, 1).detach();                   // (1, L, 3, 3)
+}
+
+TEST(Consensus, IsZeroOnAConsistentWindowAndPullsAnOutlierToTheOthersTrajectory) {
+  torch::manual_seed(3);
+  auto model = tr::make_model(tr::ModelKind::kSo3, 1e-3, 1);
+  const std::int64_t L = 10;
+  const torch::Tensor clean = consistent_window(*model, L);
+  EXPECT_LT(tr::consensus_loss(*model, clean).item<double>(), 1e-3);
+  // Frame 0 replaced by an attitude far from it: latent_r would roll every
+  // frame out from the outlier; the consensus keeps the other frames' trajectory.
+  const torch::Tensor far = tr::rotation_about_z(torch::tensor({2.0f})).matmul(clean.select(1, 0));
+  torch::Tensor R_ae = clean.clone();
+  R_ae.select(1, 0).copy_(far);
+  R_ae.requires_grad_(true);
+  const torch::Tensor loss = tr::consensus_loss(*model, R_ae);
+  const double outlier_alone = (far - clean.select(1, 0)).pow(2).sum().item<double>() / L;
+  EXPECT_NEAR(loss.item<double>(), outlier_alone, 0.02 * outlier_alone);
+  loss.backward();
+  const torch::Tensor g = R_ae.grad();
+  // Descent moves the outlier towards the true frame 0.
+  const torch::Tensor stepped = far - 0.1 * g.select(1, 0);
+  EXPECT_LT((stepped - clean.select(1, 0)).pow(2).sum().item<double>(),
+            (far - clean.select(1, 0)).pow(2).sum().item<double>());
+  // The backward half of the hypotheses: an outlier at the last frame is
+  // ignored as well, and so is one in the middle.
+  for (std::int64_t t : {L - 1, L / 2}) {
+    torch::Tensor R = clean.clone();
+    R.select(1, t).copy_(tr::rotation_about_z(torch::tensor({2.0f})).matmul(clean.select(1, t)));
+    const double alone = (R.select(1, t) - clean.select(1, t)).pow(2).sum().item<double>() / L;
+    EXPECT_NEAR(tr::consensus_loss(*model, R).item<double>(), alone, 0.02 * alone) << "outlier at frame " << t;
+  }
+}
+
+// ------------------------------------------------------------ conservation
+
+TEST(Conservation, HoldsOnTorqueFreeMotionAndBreaksOnAFoldAWrongJOrAForcedSpin) {
+  torch::manual_seed(3);
+  auto model = tr::make_model(tr::ModelKind::kSo3, 1e-3, 1);
+  const std::int64_t L = 40;
+  const torch::Tensor clean = consistent_window(*model, L);
+  const double held = tr::conservation_loss(*model, clean).item<double>();
+  EXPECT_LT(held, 1e-4);
+  // A latent folded half-way along the window: the second half in another chart.
+  torch::Tensor folded = clean.clone();
+  folded.narrow(1, L / 2, L / 2).copy_(tr::rotation_about_z(torch::tensor({1.0f})).matmul(clean.narrow(1, L / 2, L / 2)));
+  EXPECT_GT(tr::conservation_loss(*model, folded).item<double>(), 100.0 * held + 1e-2);
+  // The same motion judged under another J.
+  torch::manual_seed(8);
+  auto other = tr::make_model(tr::ModelKind::kSo3, 1e-3, 1);
+  EXPECT_GT(tr::conservation_loss(*other, clean).item<double>(), 100.0 * held);
+  // A steady spin about a fixed inertial axis that is no principal axis
+  // needs a torque: its body-frame momentum turns, its inertial one too.
+  const torch::Tensor axis = torch::tensor({0.6f, -0.48f, 0.64f});
+  std::vector<torch::Tensor> spin;
+  for (std::int64_t t = 0; t < L; ++t) {
+    const torch::Tensor w = axis * (100.0f * static_cast<float>(t) * 1e-3f);
+    const torch::Tensor W = torch::stack({torch::zeros({}), -w[2], w[1], w[2], torch::zeros({}), -w[0], -w[1], w[0],
+                                          torch::zeros({})}).view({3, 3});
+    spin.push_back(torch::linalg::matrix_exp(W).matmul(clean[0][0]));
+  }
+  EXPECT_GT(tr::conservation_loss(*model, torch::stack(spin).unsqueeze(0)).item<double>(), 100.0 * held);
 }
 
 // ------------------------------------------------------------ runs
@@ -271,14 +358,18 @@ TEST_F(LearningRuns, NoGroundTruthReachesTrainingButTheDiagnosticUsesIt) {
     o.curve_minutes = 1e-9;  // the curve reads the truth after every batch
     return o;
   };
-  // The paper's losses with the spread prior, and a curriculum with J's own rate.
-  for (int variant = 0; variant < 2; ++variant) {
+  // The paper's losses with the spread prior, a curriculum with J's own rate,
+  // and one with every self-supervised term and stage field.
+  for (int variant = 0; variant < 3; ++variant) {
     tr::TrainOptions a = base(data, "a" + std::to_string(variant)), b = base(scrambled, "b" + std::to_string(variant));
     if (variant == 0) {
       a.w_spread = b.w_spread = 0.5;
-    } else {
+    } else if (variant == 1) {
       a.schedule = b.schedule = "until=16,seq=3,ae=1,latent_r=0.1,spread=1; ae=1,dyn=1,latent_r=1,latent_pi=1";
       a.lr_inertia = b.lr_inertia = 3e-3;
+    } else {
+      a.schedule = b.schedule =
+          "until=16,roll=3,lr=2e-3,latent_r=1,latent_pi=1,consensus=1,conservation=1,rotate=1,spread=1; ae=1,dyn=1";
     }
     const auto ma = train_and_read(a), mb = train_and_read(b);
     ASSERT_EQ(ma.size(), mb.size());
@@ -323,6 +414,14 @@ TEST_F(LearningRuns, SupervisedEncoderCeilingLearnsTheAttitude) {
   EXPECT_LT(last, 0.5 * first);
 }
 
+TEST_F(LearningRuns, TrueInertiaDiagnosticHoldsTheTrueJAndTrainsTheRest) {
+  const auto lines = ceiling_curve("true-inertia", 16, 2);
+  ASSERT_GE(lines.size(), 2u);
+  for (const auto& line : lines) EXPECT_LT(line.at("J_max_rel_err").get<double>(), 1e-6);
+  EXPECT_NE(lines.back().at("att_enc_median_deg").get<double>(), lines.front().at("att_enc_median_deg").get<double>());
+  EXPECT_NE(lines.back().at("ae_mse_x1e3").get<double>(), lines.front().at("ae_mse_x1e3").get<double>());
+}
+
 TEST_F(LearningRuns, SupervisedDecoderCeilingReconstructsFromTheTruth) {
   const auto lines = ceiling_curve("supervised-decoder", 16, 6);
   ASSERT_GE(lines.size(), 2u);
@@ -355,6 +454,9 @@ TEST_F(LearningRuns, RefusesBadLearningOptions) {
   expect_refused([](tr::TrainOptions& o) { o.lr_inertia = 1e-3; o.model = "node"; }, "lr-inertia node");
   expect_refused([](tr::TrainOptions& o) { o.curve_minutes = -1.0; }, "negative curve minutes");
   expect_refused([](tr::TrainOptions& o) { o.model = "hgn"; o.w_rotate = 1.0; }, "rotate hgn");
+  expect_refused([](tr::TrainOptions& o) { o.diagnostic = "true-inertia"; o.model = "lstm"; }, "true-inertia lstm");
+  expect_refused([](tr::TrainOptions& o) { o.model = "node"; o.w_conservation = 1.0; }, "conservation node");
+  expect_refused([](tr::TrainOptions& o) { o.schedule = "consensus=1"; o.model = "lstm"; }, "consensus lstm");
 }
 
 }  // namespace
