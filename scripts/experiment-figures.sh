@@ -49,6 +49,17 @@ seeds=("$(curve E2-seed0 e2-encoder-first)" "$(curve E6-seed1 e6-encoder-only-se
   "$PLOT" --curves --metric decoder_ceiling_mse_x1e3 --x windows_seen --y-label "pixel MSE x1e3" \
     --title "prism: decoder ceiling (decode of the true attitude)" \
     --out "$OUT/decoder-ceiling.png" "ceiling=$CURVES/prism-ceiling-decoder.jsonl"
+# The second round (E7-E12): against training minutes, because E9 and E10 train
+# on 40-frame windows (four times the frames per window).
+second=("$(curve E7-encoder-only-long e7-encoder-long)" "$(curve E8-consensus e8-consensus)"
+        "$(curve E9-conservation e9-conservation)" "$(curve E10-conservation-only e10-conservation-only)"
+        "$(curve E11-true-J e11-true-inertia)" "$(curve E12-lr-drop e12-lr-drop)")
+"$PLOT" --curves --metric att_enc_median_deg --y-label "deg" \
+  --title "prism: median attitude error, second round" \
+  --out "$OUT/attitude-median-round2.png" "${second[@]}"
+"$PLOT" --curves --metric J_m0 --y-label "smallest normalised moment (truth 0.25)" \
+  --title "prism: the learned J's smallest normalised moment (E9, E10 run to a degenerate J)" \
+  --out "$OUT/J-round2.png" "${second[@]}"
 "$PLOT" --curves --metric pred_mse_x1e3 --x windows_seen --y-label "pixel MSE x1e3" \
   --title "prism: 30-step predicted-frame pixel MSE (hold frame 1: 71.8)" \
   --out "$OUT/pred-mse.png" "$(curve control control)" "$(curve E2-encoder-first e2-encoder-first)"

@@ -304,6 +304,42 @@ Tensor conservation_loss(SequenceModel& model, const Tensor& R_ae) {
   return (h_var / (h_inertial.pow(2).sum(-1).mean(1) + kTiny) + e_var / (energy.pow(2).mean(1) + kTiny)).mean();
 }
 
+Tensor fit_loss(SequenceModel& model, const Tensor& R_ae) {
+  const std::int64_t B = R_ae.size(0), L = R_ae.size(1);
+  const Tensor J = model.inertia();
+  const Tensor J_inv = torch::inverse(J);
+  const Tensor target = R_ae.detach();
+  const Tensor q_first = shepperd_quaternion(target.select(1, 0));
+  // The trajectory from R_ae_0 turned by the small body-frame rotation `delta`
+  // with initial momentum `pi0`, frames 0 .. L-1.
+  auto trajectory = [&](const Tensor& delta, const Tensor& pi0, const Tensor& J_inverse) {
+    const Tensor q_delta = torch::cat({torch::ones({B, 1}, delta.options()), 0.5 * delta}, -1);
+    const Tensor q0 = quat_mul(q_first, q_delta / q_delta.norm(2, -1, true));
+    const RigidBodyTensors states = rollout({q0, pi0}, J_inverse, model.dt(), model.substeps(), L - 1);
+    return torch::cat({quat_to_matrix(q0).unsqueeze(1), quat_to_matrix(states.inertial_q_body)}, 1);
+  };
+  Tensor delta = torch::zeros({B, 3}, R_ae.options()).requires_grad_(true);
+  Tensor pi0 = momentum_from_angular_velocity(
+                   body_angular_velocity(target.select(1, 0), target.select(1, 1), model.dt()), J.detach())
+                   .detach()
+                   .requires_grad_(true);
+  {
+    torch::AutoGradMode enable(true);
+    const Tensor J_inv_fixed = J_inv.detach();
+    // Steps of about 0.6 deg in attitude and 1 in momentum (|Pi| is tens).
+    std::vector<torch::optim::OptimizerParamGroup> groups;
+    groups.emplace_back(std::vector<Tensor>{delta}, std::make_unique<torch::optim::AdamOptions>(0.01));
+    groups.emplace_back(std::vector<Tensor>{pi0}, std::make_unique<torch::optim::AdamOptions>(1.0));
+    torch::optim::Adam inner(std::move(groups), torch::optim::AdamOptions(0.01));
+    for (int i = 0; i < kFitIterations; ++i) {
+      inner.zero_grad();
+      (trajectory(delta, pi0, J_inv_fixed) - target).pow(2).sum({-2, -1}).sum().backward();
+      inner.step();
+    }
+  }
+  return (R_ae - trajectory(delta.detach(), pi0.detach(), J_inv)).pow(2).sum({-2, -1}).mean();
+}
+
 LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const LossWeights& weights, bool report_unused) {
   TORCH_CHECK(windows.dim() == 5 && windows.size(1) >= 3, "compute_losses: expected (B, L>=3, 3, H, W), got ",
               windows.sizes());
@@ -335,6 +371,7 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const Loss
     // Reported only when used, as rotate: it costs 2 (L-1) rollouts.
     t.consensus = weights.consensus != 0.0 ? consensus_loss(model, R_chunks) : unused;
     t.conservation = weights.conservation != 0.0 ? conservation_loss(model, R_ae) : unused;
+    t.fit = weights.fit != 0.0 ? fit_loss(model, R_chunks) : unused;
     t.latent_pi = term(weights.latent_pi, [&] {
       const Tensor J = model.inertia();
       // Pi_ae_i for i = 1 .. L-2 from frames (i, i+1), compared with Pi_dyn_i.
@@ -346,11 +383,12 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const Loss
     });
   } else {
     TORCH_CHECK(weights.latent_r == 0.0 && weights.latent_pi == 0.0 && weights.consensus == 0.0 &&
-                    weights.conservation == 0.0,
+                    weights.conservation == 0.0 && weights.fit == 0.0,
                 "the latent losses need the so3 model (baselines have no SO(3) dynamics state)");
     t.latent_r = torch::zeros({}, windows.options());
     t.consensus = torch::zeros({}, windows.options());
     t.conservation = torch::zeros({}, windows.options());
+    t.fit = torch::zeros({}, windows.options());
     t.latent_pi = torch::zeros({}, windows.options());
   }
   t.spread = term(weights.spread, [&] { return R_ae.flatten(0, 1).mean(0).pow(2).sum(); });
@@ -364,7 +402,7 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const Loss
   }
   t.total = weights.ae * t.ae + weights.dyn * t.dyn + weights.latent_r * t.latent_r + weights.latent_pi * t.latent_pi +
             weights.spread * t.spread + weights.rotate * t.rotate + weights.consensus * t.consensus +
-            weights.conservation * t.conservation;
+            weights.conservation * t.conservation + weights.fit * t.fit;
   t.recon = torch::zeros({}, windows.options());
   t.kl = torch::zeros({}, windows.options());
   return t;

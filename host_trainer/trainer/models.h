@@ -84,6 +84,7 @@ class SequenceModel : public torch::nn::Module {
   SequenceModel(ModelKind kind, double dt, std::int64_t substeps);
   ModelKind kind() const { return kind_; }
   double dt() const { return dt_; }
+  std::int64_t substeps() const { return substeps_; }
 
   // (N, 3, H, W) in [0,1] -> inertial_R_body (N, 3, 3).
   torch::Tensor encode(const torch::Tensor& images);
@@ -117,6 +118,7 @@ struct LossWeights {
   double rotate = 0.0;
   double consensus = 0.0;
   double conservation = 0.0;
+  double fit = 0.0;
   // Frames per rollout (>= 3): dyn, latent_r, latent_pi and consensus cut the
   // window into chunks of this many frames, each rolled out from its own
   // first two; frames past the last whole chunk are left out of them. 0 (or
@@ -125,7 +127,7 @@ struct LossWeights {
 };
 
 struct LossTerms {
-  torch::Tensor ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, total;  // scalars
+  torch::Tensor ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit, total;  // scalars
   torch::Tensor recon, kl;                            // hgn's terms (hgn.h); zero for the others
 };
 
@@ -161,6 +163,13 @@ struct LossTerms {
 //             latent folded across a trajectory breaks it wherever the fold
 //             is, however long the trajectory, unlike the rollouts, which
 //             only see a fold inside their window.
+//   fit       mean ||R_ae_i - R_fit_i||_F^2, i = 0 .. L-1, R_fit the torque-free
+//             trajectory under the model's J that best fits the whole window:
+//             its initial attitude and momentum are fitted to the detached
+//             R_ae by kFitIterations Adam steps from R_ae_0 and the two-frame
+//             momentum (so3 only). Unlike latent_r, an encoder error of a few
+//             degrees costs a few degrees, not the error of a momentum taken
+//             from two frames and carried over the window.
 // Terms with weight 0 are computed without gradient (reported only).
 // Images (N, 3, H, W) turned about their centre so that they show the scene
 // after the rotation R_z(phi) about the camera axis (image right = inertial
@@ -174,6 +183,9 @@ torch::Tensor rotate_images_about_camera_axis(const torch::Tensor& images, const
 torch::Tensor consensus_loss(SequenceModel& model, const torch::Tensor& R_ae);
 // The conservation term for R_ae (B, L, 3, 3), L >= 3, under the model's J (so3).
 torch::Tensor conservation_loss(SequenceModel& model, const torch::Tensor& R_ae);
+// The fit term for R_ae (B, L, 3, 3), L >= 3 (so3).
+constexpr int kFitIterations = 20;
+torch::Tensor fit_loss(SequenceModel& model, const torch::Tensor& R_ae);
 
 // R_z(phi), (N) -> (N, 3, 3).
 torch::Tensor rotation_about_z(const torch::Tensor& phi);

@@ -68,14 +68,16 @@ Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
       st.weights.consensus = v;
     } else if (key == "conservation") {
       st.weights.conservation = v;
+    } else if (key == "fit") {
+      st.weights.fit = v;
     } else {
       throw std::runtime_error("--schedule stage '" + text + "': unknown key '" + key +
-                               "' (until, seq, lr, roll, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation)");
+                               "' (until, seq, lr, roll, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit)");
     }
   }
   if (st.seq_len == 0) st.seq_len = max_seq_len;
   const StageWeights& w = st.weights;
-  if (!(w.ae + w.dyn + w.latent_r + w.latent_pi + w.spread + w.rotate + w.consensus + w.conservation > 0.0)) {
+  if (!(w.ae + w.dyn + w.latent_r + w.latent_pi + w.spread + w.rotate + w.consensus + w.conservation + w.fit > 0.0)) {
     throw std::runtime_error("--schedule stage '" + text + "': all loss weights are zero");
   }
   return st;

@@ -12,7 +12,7 @@
 //               --lr; J keeps --lr-inertia when that is set)
 //   roll=K      frames per rollout, 3 <= K (models.h LossWeights::rollout_frames;
 //               default: the whole window)
-//   ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation
+//   ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit
 //               loss weights (default 0)
 #pragma once
 
@@ -24,7 +24,7 @@ namespace rbd::trainer {
 
 struct StageWeights {
   double ae = 0.0, dyn = 0.0, latent_r = 0.0, latent_pi = 0.0, spread = 0.0, rotate = 0.0, consensus = 0.0,
-         conservation = 0.0;
+         conservation = 0.0, fit = 0.0;
 };
 
 struct Stage {

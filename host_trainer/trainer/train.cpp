@@ -128,14 +128,14 @@ LossWeights preset_weights(const std::string& preset) {
 }
 
 // Sums of total, ae, dyn, latent_r, latent_pi, recon, kl, spread, rotate,
-// consensus, conservation (in this order).
-constexpr int kTerms = 11;
+// consensus, conservation, fit (in this order).
+constexpr int kTerms = 12;
 
 struct Accumulator {
   double sums[kTerms] = {};
   double count = 0;
   void add(const LossTerms& t, double n) {
-    const Tensor v = torch::stack({t.total, t.ae, t.dyn, t.latent_r, t.latent_pi, t.recon, t.kl, t.spread, t.rotate, t.consensus, t.conservation})
+    const Tensor v = torch::stack({t.total, t.ae, t.dyn, t.latent_r, t.latent_pi, t.recon, t.kl, t.spread, t.rotate, t.consensus, t.conservation, t.fit})
                          .detach().to(torch::kCPU).to(torch::kFloat64);
     for (int i = 0; i < kTerms; ++i) sums[i] += n * v[i].item<double>();
     count += n;
@@ -157,7 +157,7 @@ struct Accumulator {
   EpochLosses mean() const {
     const double c = count > 0 ? count : 1.0;
     return {sums[0] / c, sums[1] / c, sums[2] / c, sums[3] / c, sums[4] / c, sums[5] / c, sums[6] / c, sums[7] / c, sums[8] / c,
-            sums[9] / c, sums[10] / c};
+            sums[9] / c, sums[10] / c, sums[11] / c};
   }
 };
 
@@ -166,7 +166,7 @@ json losses_json(const EpochLosses& l, ModelKind kind) {
   if (kind == ModelKind::kHgn) return {{"total", l.total}, {"recon", l.recon}, {"kl", l.kl}, {"dyn", l.dyn}};
   return {{"total", l.total}, {"ae", l.ae},   {"dyn", l.dyn}, {"latent_r", l.latent_r}, {"latent_pi", l.latent_pi},
           {"spread", l.spread}, {"rotate", l.rotate}, {"consensus", l.consensus},
-          {"conservation", l.conservation}};
+          {"conservation", l.conservation}, {"fit", l.fit}};
 }
 
 // The model being trained: so3, lstm or node with the paper's losses
@@ -248,10 +248,11 @@ Position load_checkpoint(const std::string& path, torch::nn::Module& model, torc
   pos.best_val_dyn = read("best_val_dyn").item<double>();
   // Sums of the terms, the window count and the skipped batches; checkpoints
   // written before recon and kl existed hold 5 sums, before spread and rotate 7,
-  // before consensus 9, before conservation 10.
+  // before consensus 9, before conservation 10, before fit 11.
   const Tensor partial = read("partial_epoch_sums");
   const int terms = static_cast<int>(partial.numel()) - 2;
-  if (terms != 5 && terms != 7 && terms != 9 && terms != 10 && terms != kTerms) throw std::runtime_error(path + ": partial_epoch_sums has an unknown layout");
+  if (terms != 5 && terms != 7 && terms != 9 && terms != 10 && terms != 11 &&
+      terms != kTerms) throw std::runtime_error(path + ": partial_epoch_sums has an unknown layout");
   for (int i = 0; i < terms; ++i) pos.partial.sums[i] = partial[i].item<double>();
   pos.partial.count = partial[terms].item<double>();
   pos.skipped = static_cast<std::int64_t>(partial[terms + 1].item<double>());
@@ -400,18 +401,18 @@ std::vector<Stage> run_stages(const TrainOptions& o, ModelKind kind, const LossW
     Stage only;
     only.seq_len = o.seq_len;
     only.weights = {base.ae, base.dyn, base.latent_r, base.latent_pi, base.spread, base.rotate, base.consensus,
-                    base.conservation};
+                    base.conservation, base.fit};
     return {only};
   }
   if (kind == ModelKind::kHgn) throw std::runtime_error("--schedule: hgn has its own loss and takes none");
   if (o.loss_preset.size() || o.w_ae >= 0 || o.w_dyn >= 0 || o.w_latent_r >= 0 || o.w_latent_pi >= 0 || o.w_spread >= 0 ||
-      o.w_rotate >= 0 || o.w_consensus >= 0 || o.w_conservation >= 0) {
+      o.w_rotate >= 0 || o.w_consensus >= 0 || o.w_conservation >= 0 || o.w_fit >= 0) {
     throw std::runtime_error("--schedule gives the loss weights of every stage: not with --loss-preset or --w-*");
   }
   std::vector<Stage> stages = parse_schedule(o.schedule, o.seq_len);
   for (const Stage& st : stages) {
     if (kind != ModelKind::kSo3 && (st.weights.latent_r != 0.0 || st.weights.latent_pi != 0.0 || st.weights.consensus != 0.0 ||
-                               st.weights.conservation != 0.0)) {
+                               st.weights.conservation != 0.0 || st.weights.fit != 0.0)) {
       throw std::runtime_error("--schedule: the latent losses need the so3 model");
     }
   }
@@ -428,6 +429,7 @@ LossWeights stage_loss_weights(const Stage& st) {
   w.rotate = st.weights.rotate;
   w.consensus = st.weights.consensus;
   w.conservation = st.weights.conservation;
+  w.fit = st.weights.fit;
   w.rollout_frames = st.rollout_frames;
   return w;
 }
@@ -485,7 +487,7 @@ TrainSummary run_training(const TrainOptions& o) {
   json loss_weights;
   if (kind == ModelKind::kHgn) {
     if (!o.loss_preset.empty() || o.w_ae >= 0 || o.w_dyn >= 0 || o.w_latent_r >= 0 || o.w_latent_pi >= 0 ||
-        o.w_spread >= 0 || o.w_rotate >= 0 || o.w_consensus >= 0 || o.w_conservation >= 0) {
+        o.w_spread >= 0 || o.w_rotate >= 0 || o.w_consensus >= 0 || o.w_conservation >= 0 || o.w_fit >= 0) {
       throw std::runtime_error("--model hgn has its own loss (reconstruction + beta KL, docs/training.md): "
                                "--loss-preset and --w-* do not apply to it");
     }
@@ -502,18 +504,21 @@ TrainSummary run_training(const TrainOptions& o) {
     if (o.w_rotate >= 0) w.rotate = o.w_rotate;
     if (o.w_consensus >= 0) w.consensus = o.w_consensus;
     if (o.w_conservation >= 0) w.conservation = o.w_conservation;
-    if (kind != ModelKind::kSo3 && (w.latent_r != 0.0 || w.latent_pi != 0.0 || w.consensus != 0.0 || w.conservation != 0.0)) {
+    if (o.w_fit >= 0) w.fit = o.w_fit;
+    if (kind != ModelKind::kSo3 &&
+        (w.latent_r != 0.0 || w.latent_pi != 0.0 || w.consensus != 0.0 || w.conservation != 0.0 || w.fit != 0.0)) {
       throw std::runtime_error("--model " + o.model +
                                ": the latent losses need the so3 model; use --loss-preset dyn or dyn-ae (default)");
     }
     if (!o.schedule.empty()) preset = "schedule";
-    if (!(w.ae + w.dyn + w.latent_r + w.latent_pi + w.spread + w.rotate + w.consensus + w.conservation > 0.0)) throw std::runtime_error("all loss weights are zero");
+    if (!(w.ae + w.dyn + w.latent_r + w.latent_pi + w.spread + w.rotate + w.consensus + w.conservation + w.fit > 0.0)) throw std::runtime_error("all loss weights are zero");
     loss_weights = {{"ae", w.ae}, {"dyn", w.dyn}, {"latent_r", w.latent_r}, {"latent_pi", w.latent_pi}};
     // Runs from before the spread and rotate terms stay resumable.
     if (w.spread != 0.0) loss_weights["spread"] = w.spread;
     if (w.rotate != 0.0) loss_weights["rotate"] = w.rotate;
     if (w.consensus != 0.0) loss_weights["consensus"] = w.consensus;
     if (w.conservation != 0.0) loss_weights["conservation"] = w.conservation;
+    if (w.fit != 0.0) loss_weights["fit"] = w.fit;
     if (!o.schedule.empty()) loss_weights = "per stage (schedule)";
   }
   const std::vector<Stage> stages = run_stages(o, kind, w);
@@ -781,7 +786,8 @@ TrainSummary run_training(const TrainOptions& o) {
                 : "ae " + fmt("%.3g", m.ae) + " dyn " + fmt("%.3g", m.dyn) + " R " + fmt("%.3g", m.latent_r) +
                       " Pi " + fmt("%.3g", m.latent_pi) +
                       (m.consensus != 0.0 ? " cons " + fmt("%.3g", m.consensus) : std::string()) +
-                      (m.conservation != 0.0 ? " h,e " + fmt("%.3g", m.conservation) : std::string());
+                      (m.conservation != 0.0 ? " h,e " + fmt("%.3g", m.conservation) : std::string()) +
+                      (m.fit != 0.0 ? " fit " + fmt("%.3g", m.fit) : std::string());
         bar.update(b + 1, "loss " + fmt("%.4g", m.total) + " (" + terms + ") " +
                               fmt("%.1f", epoch_windows / std::max(secs, 1e-9)) + " windows/s" + curve_text);
       }

@@ -38,7 +38,7 @@ struct TrainOptions {
                                     // hgn has its own loss and takes none
   // Explicit weights override the preset; negative means "from the preset".
   double w_ae = -1.0, w_dyn = -1.0, w_latent_r = -1.0, w_latent_pi = -1.0, w_spread = -1.0,
-         w_rotate = -1.0, w_consensus = -1.0, w_conservation = -1.0;
+         w_rotate = -1.0, w_consensus = -1.0, w_conservation = -1.0, w_fit = -1.0;
   // A curriculum (schedule.h) replaces the weights above by its stages'.
   std::string schedule;
   double lr_inertia = 0.0;          // Adam learning rate of J (so3); 0: --lr
@@ -96,7 +96,7 @@ void group_options_from_environment(GroupOptions* options);
 struct EpochLosses {
   double total = 0, ae = 0, dyn = 0, latent_r = 0, latent_pi = 0;
   double recon = 0, kl = 0;  // hgn
-  double spread = 0, rotate = 0, consensus = 0, conservation = 0;
+  double spread = 0, rotate = 0, consensus = 0, conservation = 0, fit = 0;
 };
 
 struct TrainSummary {

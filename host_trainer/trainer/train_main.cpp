@@ -55,8 +55,11 @@ int main(int argc, char** argv) {
   app.add_option("--w-conservation", o.w_conservation,
                  "weight of the conservation term: inertial angular momentum and energy constant over the window "
                  "(so3 only; default 0)");
+  app.add_option("--w-fit", o.w_fit,
+                 "weight of the fit term: every frame against the torque-free trajectory fitted to its whole "
+                 "window (so3 only; default 0)");
   app.add_option("--schedule", o.schedule,
-                 "curriculum: stages 'until=WINDOWS,seq=K,ae=W,dyn=W,latent_r=W,latent_pi=W,spread=W,rotate=W,consensus=W,conservation=W,roll=K;...' "
+                 "curriculum: stages 'until=WINDOWS,seq=K,ae=W,dyn=W,latent_r=W,latent_pi=W,spread=W,rotate=W,consensus=W,conservation=W,fit=W,roll=K,lr=X;...' "
                  "(docs/training.md); replaces --loss-preset and --w-*");
   app.add_option("--lr-inertia", o.lr_inertia, "Adam learning rate of J (so3); 0: --lr")->capture_default_str();
   app.add_option("--diagnostic", o.diagnostic,

@@ -61,7 +61,8 @@ TEST(Schedule, RefusesMalformedSchedules) {
   for (const char* bad : {"roll=2,ae=1", "lr=0,ae=1", "lr=-1e-3,ae=1", "conservation=0"}) {
     EXPECT_THROW(tr::parse_schedule(bad, 10), std::runtime_error) << bad;
   }
-  const auto fields = tr::parse_schedule("lr=2e-4,roll=5,consensus=1,conservation=0.5", 10);
+  const auto fields = tr::parse_schedule("lr=2e-4,roll=5,consensus=1,conservation=0.5,fit=2", 10);
+  EXPECT_EQ(fields[0].weights.fit, 2.0);
   EXPECT_EQ(fields[0].lr, 2e-4);
   EXPECT_EQ(fields[0].rollout_frames, 5);
   EXPECT_EQ(fields[0].weights.consensus, 1.0);
@@ -212,6 +213,37 @@ TEST(Conservation, HoldsOnTorqueFreeMotionAndBreaksOnAFoldAWrongJOrAForcedSpin) 
     spin.push_back(torch::linalg::matrix_exp(W).matmul(clean[0][0]));
   }
   EXPECT_GT(tr::conservation_loss(*model, torch::stack(spin).unsqueeze(0)).item<double>(), 100.0 * held);
+}
+
+// ------------------------------------------------------------ fit
+
+TEST(Fit, CostsAnEncoderErrorOfAFewDegreesAFewDegreesUnlikeTheTwoFrameRollout) {
+  torch::manual_seed(3);
+  auto model = tr::make_model(tr::ModelKind::kSo3, 1e-3, 1);
+  const std::int64_t L = 10;
+  const torch::Tensor clean = consistent_window(*model, L);
+  EXPECT_LT(tr::fit_loss(*model, clean).item<double>(), 1e-3);
+  // Every frame off by a random rotation of about 3 degrees.
+  torch::manual_seed(21);
+  const torch::Tensor w = 0.05 * torch::randn({L, 3});
+  const torch::Tensor z = torch::zeros({L});
+  const torch::Tensor W = torch::stack({z, -w.select(1, 2), w.select(1, 1), w.select(1, 2), z, -w.select(1, 0),
+                                        -w.select(1, 1), w.select(1, 0), z}, -1).view({1, L, 3, 3});
+  const torch::Tensor noisy = clean.matmul(torch::linalg::matrix_exp(W));
+  const double noise = (noisy - clean).pow(2).sum({-2, -1}).mean().item<double>();
+  const double fit = tr::fit_loss(*model, noisy).item<double>();
+  const torch::Tensor rolled = model->predict(noisy.select(1, 0), noisy.select(1, 1), L - 1).inertial_R_body;
+  const double two_frame = (noisy.narrow(1, 1, L - 1) - rolled).pow(2).sum({-2, -1}).mean().item<double>();
+  std::printf("noise %.4f, fit %.4f, two-frame rollout %.4f\n", noise, fit, two_frame);
+  EXPECT_LT(fit, 1.5 * noise);
+  EXPECT_GT(two_frame, 3.0 * fit);
+  // The gradient reaches J through the fitted trajectory.
+  tr::fit_loss(*model, noisy).backward();
+  double grad = 0.0;
+  for (const auto& p : model->named_parameters()) {
+    if (p.key().rfind("inertia.", 0) == 0 && p.value().grad().defined()) grad += p.value().grad().abs().sum().item<double>();
+  }
+  EXPECT_GT(grad, 0.0);
 }
 
 // ------------------------------------------------------------ runs
@@ -369,7 +401,7 @@ TEST_F(LearningRuns, NoGroundTruthReachesTrainingButTheDiagnosticUsesIt) {
       a.lr_inertia = b.lr_inertia = 3e-3;
     } else {
       a.schedule = b.schedule =
-          "until=16,roll=3,lr=2e-3,latent_r=1,latent_pi=1,consensus=1,conservation=1,rotate=1,spread=1; ae=1,dyn=1";
+          "until=16,roll=3,lr=2e-3,latent_r=1,latent_pi=1,consensus=1,conservation=1,fit=1,rotate=1,spread=1; ae=1,dyn=1";
     }
     const auto ma = train_and_read(a), mb = train_and_read(b);
     ASSERT_EQ(ma.size(), mb.size());
@@ -457,6 +489,7 @@ TEST_F(LearningRuns, RefusesBadLearningOptions) {
   expect_refused([](tr::TrainOptions& o) { o.diagnostic = "true-inertia"; o.model = "lstm"; }, "true-inertia lstm");
   expect_refused([](tr::TrainOptions& o) { o.model = "node"; o.w_conservation = 1.0; }, "conservation node");
   expect_refused([](tr::TrainOptions& o) { o.schedule = "consensus=1"; o.model = "lstm"; }, "consensus lstm");
+  expect_refused([](tr::TrainOptions& o) { o.model = "node"; o.w_fit = 1.0; }, "fit node");
 }
 
 }  // namespace
