@@ -252,7 +252,7 @@ Position load_checkpoint(const std::string& path, torch::nn::Module& model, torc
   const Tensor partial = read("partial_epoch_sums");
   const int terms = static_cast<int>(partial.numel()) - 2;
   if (terms != 5 && terms != 7 && terms != 9 && terms != 10 && terms != 11 &&
-      terms != kTerms) throw std::runtime_error(path + ": partial_epoch_sums has an unknown layout");
+      terms != kTerms) throw std::runtime_error(path + ": partial_epoch_sums has an unknown layout (" + std::to_string(terms) + " sums)");
   for (int i = 0; i < terms; ++i) pos.partial.sums[i] = partial[i].item<double>();
   pos.partial.count = partial[terms].item<double>();
   pos.skipped = static_cast<std::int64_t>(partial[terms + 1].item<double>());
@@ -581,9 +581,11 @@ TrainSummary run_training(const TrainOptions& o) {
   // Model and optimiser; the initial weights depend on the seed alone.
   torch::manual_seed(o.seed);
   Trainee trainee(kind, meta.dt, o.substeps, diagnostic);
-  if (diagnostic == Diagnostic::kTrueInertia) {
+  const auto fix_true_inertia = [&] {
+    if (diagnostic != Diagnostic::kTrueInertia) return;
     trainee.sequence->fix_inertia(torch::tensor(std::vector<double>(meta.J.begin(), meta.J.end())).view({3, 3}));
-  }
+  };
+  fix_true_inertia();
   torch::nn::Module& model = trainee.module();
   model.to(device);
   const std::unique_ptr<torch::optim::Adam> optimizer_owner = make_optimizer(model, o);
@@ -601,6 +603,7 @@ TrainSummary run_training(const TrainOptions& o) {
     if (writer) keep_jsonl_lines_up_to(metrics_path, "epoch", pos.epoch);
     if (writer) curves.keep_up_to(pos.windows_seen);
     curves.set_last(pos.train_seconds, pos.windows_seen);
+    fix_true_inertia();  // whatever J the checkpoint holds
   }
   check_ranks_agree(model, group, o.resume ? "the resumed model" : "the initial model");
 
