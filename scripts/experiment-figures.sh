@@ -49,17 +49,24 @@ seeds=("$(curve E2-seed0 e2-encoder-first)" "$(curve E6-seed1 e6-encoder-only-se
   "$PLOT" --curves --metric decoder_ceiling_mse_x1e3 --x windows_seen --y-label "pixel MSE x1e3" \
     --title "prism: decoder ceiling (decode of the true attitude)" \
     --out "$OUT/decoder-ceiling.png" "ceiling=$CURVES/prism-ceiling-decoder.jsonl"
-# The second round (E7-E12): against training minutes, because E9 and E10 train
+# The second round (E7-E13): against training minutes, because E9 and E10 train
 # on 40-frame windows (four times the frames per window).
 second=("$(curve E7-encoder-only-long e7-encoder-long)" "$(curve E8-consensus e8-consensus)"
         "$(curve E9-conservation e9-conservation)" "$(curve E10-conservation-only e10-conservation-only)"
-        "$(curve E11-true-J e11-true-inertia)" "$(curve E12-lr-drop e12-lr-drop)")
+        "$(curve E11-true-J e11-true-inertia)" "$(curve E12-lr-drop e12-lr-drop)" "$(curve E13-fit e13-fit)")
 "$PLOT" --curves --metric att_enc_median_deg --y-label "deg" \
   --title "prism: median attitude error, second round" \
   --out "$OUT/attitude-median-round2.png" "${second[@]}"
 "$PLOT" --curves --metric J_m0 --y-label "smallest normalised moment (truth 0.25)" \
   --title "prism: the learned J's smallest normalised moment (E9, E10 run to a degenerate J)" \
   --out "$OUT/J-round2.png" "${second[@]}"
+# From the ceiling (E15-E19): the same supervised start, then self-supervised terms.
+ceiling=("$(curve E15-E2-stage0 e15-from-ceiling)" "$(curve E16-latent e16-from-ceiling-latent)"
+         "$(curve E17-rotate e17-from-ceiling-rotate)" "$(curve E18-latent-true-J e18-from-ceiling-true-inertia)"
+         "$(curve E19-fit-true-J e19-fit-from-ceiling-true-inertia)")
+"$PLOT" --curves --metric att_enc_median_deg --x windows_seen --y-label "deg" \
+  --title "prism: from a supervised encoder (6-8 deg) to self-supervised terms" \
+  --out "$OUT/attitude-from-ceiling.png" "${ceiling[@]}"
 "$PLOT" --curves --metric pred_mse_x1e3 --x windows_seen --y-label "pixel MSE x1e3" \
   --title "prism: 30-step predicted-frame pixel MSE (hold frame 1: 71.8)" \
   --out "$OUT/pred-mse.png" "$(curve control control)" "$(curve E2-encoder-first e2-encoder-first)"
