@@ -3,6 +3,7 @@
 #include <cstdlib>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 namespace rbd::trainer {
 namespace {
@@ -31,6 +32,21 @@ double number(const std::string& key, const std::string& value, const std::strin
   return v;
 }
 
+// The loss weights by their schedule key.
+constexpr std::pair<const char*, double StageWeights::*> kWeightKeys[] = {
+    {"ae", &StageWeights::ae},         {"dyn", &StageWeights::dyn},
+    {"latent_r", &StageWeights::latent_r}, {"latent_pi", &StageWeights::latent_pi},
+    {"spread", &StageWeights::spread}, {"rotate", &StageWeights::rotate},
+    {"consensus", &StageWeights::consensus}, {"conservation", &StageWeights::conservation},
+    {"fit", &StageWeights::fit}};
+
+double* weight_of(StageWeights& weights, const std::string& key) {
+  for (const auto& [name, member] : kWeightKeys) {
+    if (key == name) return &(weights.*member);
+  }
+  return nullptr;
+}
+
 Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
   Stage st;
   for (const std::string& field : split(text, ',')) {
@@ -52,24 +68,8 @@ Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
     } else if (key == "roll") {
       st.rollout_frames = static_cast<std::int64_t>(v);
       if (st.rollout_frames < 3) throw std::runtime_error("--schedule stage '" + text + "': roll must be >= 3");
-    } else if (key == "ae") {
-      st.weights.ae = v;
-    } else if (key == "dyn") {
-      st.weights.dyn = v;
-    } else if (key == "latent_r") {
-      st.weights.latent_r = v;
-    } else if (key == "latent_pi") {
-      st.weights.latent_pi = v;
-    } else if (key == "spread") {
-      st.weights.spread = v;
-    } else if (key == "rotate") {
-      st.weights.rotate = v;
-    } else if (key == "consensus") {
-      st.weights.consensus = v;
-    } else if (key == "conservation") {
-      st.weights.conservation = v;
-    } else if (key == "fit") {
-      st.weights.fit = v;
+    } else if (double* weight = weight_of(st.weights, key)) {
+      *weight = v;
     } else {
       throw std::runtime_error("--schedule stage '" + text + "': unknown key '" + key +
                                "' (until, seq, lr, roll, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit)");
@@ -77,7 +77,9 @@ Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
   }
   if (st.seq_len == 0) st.seq_len = max_seq_len;
   const StageWeights& w = st.weights;
-  if (!(w.ae + w.dyn + w.latent_r + w.latent_pi + w.spread + w.rotate + w.consensus + w.conservation + w.fit > 0.0)) {
+  double total = 0.0;
+  for (const auto& entry : kWeightKeys) total += w.*entry.second;
+  if (!(total > 0.0)) {
     throw std::runtime_error("--schedule stage '" + text + "': all loss weights are zero");
   }
   return st;

@@ -1,7 +1,7 @@
 // The learning-curve machinery and the self-supervised terms: the spread
 // prior's values and sign, the curriculum's parsing and stage switching, the
 // learning-curve file (points, keys, --resume), and that no ground truth
-// reaches a normal run's training (a dataset with scrambled stored states
+// reaches a normal run's training (a dataset with scrambled stored states and J
 // gives the same model bit for bit, while a diagnostic run, which does use
 // them, differs).
 #include <gtest/gtest.h>
@@ -139,6 +139,16 @@ TEST(InPlaneRotation, TurnsTheImageAsTheSceneTurnsAboutTheCameraAxis) {
 
 // ------------------------------------------------------------ consensus
 
+// exp of rotation vectors (..., 3) -> (..., 3, 3).
+torch::Tensor exp_rotation(const torch::Tensor& w) {
+  const torch::Tensor z = torch::zeros_like(w.select(-1, 0));
+  const torch::Tensor x = w.select(-1, 0), y = w.select(-1, 1), k = w.select(-1, 2);
+  std::vector<std::int64_t> shape(w.sizes().begin(), w.sizes().end() - 1);
+  shape.push_back(3);
+  shape.push_back(3);
+  return torch::linalg::matrix_exp(torch::stack({z, -k, y, k, z, -x, -y, x, z}, -1).view(shape));
+}
+
 // A window that the model's own dynamics generate: frames 0, 1 given, 2 .. L-1
 // rolled out from them (consistent up to the two-frame estimate of Omega).
 torch::Tensor consistent_window(tr::SequenceModel& model, std::int64_t L) {
@@ -146,10 +156,7 @@ torch::Tensor consistent_window(tr::SequenceModel& model, std::int64_t L) {
   const torch::Tensor Q = std::get<0>(torch::linalg::qr(torch::randn({3, 3})));
   const torch::Tensor R0 = (Q * torch::det(Q)).unsqueeze(0);
   const torch::Tensor omega_body = torch::tensor({{40.0f, -90.0f, 60.0f}});  // rad/s, about 6 deg per frame
-  const torch::Tensor R1 = R0.matmul(torch::linalg::matrix_exp(
-      torch::stack({torch::zeros({}), -omega_body[0][2], omega_body[0][1], omega_body[0][2], torch::zeros({}),
-                    -omega_body[0][0], -omega_body[0][1], omega_body[0][0], torch::zeros({})})
-          .view({1, 3, 3}) * model.dt()));
+  const torch::Tensor R1 = R0.matmul(exp_rotation(omega_body * model.dt()));
   const torch::Tensor rest = model.predict(R0, R1, L - 1).inertial_R_body;  // frames 1 .. L-1
   return torch::cat({R0.unsqueeze(1), rest}, 1).detach();                   // (1, L, 3, 3)
 }
@@ -207,10 +214,7 @@ TEST(Conservation, HoldsOnTorqueFreeMotionAndBreaksOnAFoldAWrongJOrAForcedSpin) 
   const torch::Tensor axis = torch::tensor({0.6f, -0.48f, 0.64f});
   std::vector<torch::Tensor> spin;
   for (std::int64_t t = 0; t < L; ++t) {
-    const torch::Tensor w = axis * (100.0f * static_cast<float>(t) * 1e-3f);
-    const torch::Tensor W = torch::stack({torch::zeros({}), -w[2], w[1], w[2], torch::zeros({}), -w[0], -w[1], w[0],
-                                          torch::zeros({})}).view({3, 3});
-    spin.push_back(torch::linalg::matrix_exp(W).matmul(clean[0][0]));
+    spin.push_back(exp_rotation(axis * (100.0f * static_cast<float>(t) * 1e-3f)).matmul(clean[0][0]));
   }
   EXPECT_GT(tr::conservation_loss(*model, torch::stack(spin).unsqueeze(0)).item<double>(), 100.0 * held);
 }
@@ -225,11 +229,7 @@ TEST(Fit, CostsAnEncoderErrorOfAFewDegreesAFewDegreesUnlikeTheTwoFrameRollout) {
   EXPECT_LT(tr::fit_loss(*model, clean).item<double>(), 1e-3);
   // Every frame off by a random rotation of about 3 degrees.
   torch::manual_seed(21);
-  const torch::Tensor w = 0.05 * torch::randn({L, 3});
-  const torch::Tensor z = torch::zeros({L});
-  const torch::Tensor W = torch::stack({z, -w.select(1, 2), w.select(1, 1), w.select(1, 2), z, -w.select(1, 0),
-                                        -w.select(1, 1), w.select(1, 0), z}, -1).view({1, L, 3, 3});
-  const torch::Tensor noisy = clean.matmul(torch::linalg::matrix_exp(W));
+  const torch::Tensor noisy = clean.matmul(exp_rotation(0.05 * torch::randn({1, L, 3})));
   const double noise = (noisy - clean).pow(2).sum({-2, -1}).mean().item<double>();
   const double fit = tr::fit_loss(*model, noisy).item<double>();
   const torch::Tensor rolled = model->predict(noisy.select(1, 0), noisy.select(1, 1), L - 1).inertial_R_body;
@@ -334,7 +334,7 @@ TEST_F(LearningRuns, WritesALearningCurveAndTrimsItOnResume) {
       << "the training time continues across --resume";
 }
 
-// Overwrites the stored states (quat, pi, omega) of a dataset with other,
+// Overwrites the stored states (quat, pi, omega) and the true J of a dataset with other,
 // valid-looking values; the images stay.
 void scramble_states(const std::string& dir) {
   for (const char* name : {"quat.npy", "pi.npy", "omega.npy"}) {
@@ -358,6 +358,11 @@ void scramble_states(const std::string& dir) {
     }
     rbd::host::write_npy(path, rbd::host::NpyDtype::kFloat64, shape, values.data(), values.size() * sizeof(double));
   }
+  // The true inertia as well: another positive-definite J, off its axes.
+  const std::string meta_path = dir + "/meta.json";
+  nlohmann::json meta = nlohmann::json::parse(std::ifstream(meta_path));
+  meta["J"] = {{2.5, 0.2, 0.0}, {0.2, 2.0, 0.1}, {0.0, 0.1, 1.5}};
+  std::ofstream(meta_path) << meta.dump(2) << "\n";
 }
 
 // The last and the best checkpoint's tensors, by name ("last/..." and
@@ -413,13 +418,18 @@ TEST_F(LearningRuns, NoGroundTruthReachesTrainingButTheDiagnosticUsesIt) {
     std::getline(cb, lb);
     EXPECT_NE(nlohmann::json::parse(la).at("att_enc_mean_deg"), nlohmann::json::parse(lb).at("att_enc_mean_deg"));
   }
-  // A run that does use the truth gives another model: the comparison above can see a leak.
-  tr::TrainOptions da = base(data, "diag-a"), db = base(scrambled, "diag-b");
-  da.diagnostic = db.diagnostic = "supervised-encoder";
-  const auto ma = train_and_read(da), mb = train_and_read(db);
-  bool differs = false;
-  for (const auto& [name, values] : ma) differs = differs || values != mb.at(name);
-  EXPECT_TRUE(differs);
+  // Runs that do use the truth (the attitudes, or J) give other models: the
+  // comparison above can see a leak of either.
+  for (const char* diagnostic : {"true-inertia", "supervised-encoder"}) {
+    tr::TrainOptions ta = base(data, std::string("diag-a-") + diagnostic), tb = base(scrambled, std::string("diag-b-") + diagnostic);
+    ta.diagnostic = tb.diagnostic = diagnostic;
+    const auto ma = train_and_read(ta), mb = train_and_read(tb);
+    bool differs = false;
+    for (const auto& [name, values] : ma) differs = differs || values != mb.at(name);
+    EXPECT_TRUE(differs) << diagnostic;
+  }
+  tr::TrainOptions da = base(data, "diag-a-supervised-encoder");
+  da.diagnostic = "supervised-encoder";
   std::ifstream cfg(da.out_dir + "/config.json");
   EXPECT_EQ(nlohmann::json::parse(cfg).at("diagnostic"), "supervised-encoder");
   // rbd-export refuses it: a ceiling is not a model.
