@@ -3,8 +3,10 @@
 #include <torch/nn/functional.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <utility>
 #include <vector>
 
 #include "so3_torch.h"
@@ -138,6 +140,11 @@ Tensor SequenceModel::encode(const Tensor& images) { return s2s2_to_rotation(enc
 
 Tensor SequenceModel::decode(const Tensor& inertial_R_body) { return decoder_(rotation_to_s2s2(inertial_R_body)); }
 
+LatentRollout SequenceModel::predict(const Tensor& R0, const Tensor& R1, std::int64_t n_steps, std::int64_t stride) {
+  TORCH_CHECK(stride >= 1, "predict: stride must be >= 1, got ", stride);
+  return predict_frames(R0, R1, n_steps, stride);
+}
+
 namespace {
 
 class So3Model : public SequenceModel {
@@ -146,19 +153,21 @@ class So3Model : public SequenceModel {
     inertia_ = register_module("inertia", Inertia());
   }
 
-  LatentRollout predict(const Tensor& R0, const Tensor& R1, std::int64_t n_steps) override {
-    const Tensor J = inertia_->J();
-    const Tensor J_inv = torch::inverse(J);
-    const Tensor omega0_body = body_angular_velocity(R0, R1, dt_);
-    const RigidBodyTensors initial{shepperd_quaternion(R0), momentum_from_angular_velocity(omega0_body, J)};
-    const RigidBodyTensors states = rollout(initial, J_inv, dt_, substeps_, n_steps);
-    return {quat_to_matrix(states.inertial_q_body), states.pi_body};
-  }
-
   Tensor inertia() override { return inertia_->J(); }
   void fix_inertia(const Tensor& J) override { inertia_->fix(J); }
 
  private:
+  // The step dt_ s in s substeps_ RK4 steps: the same step length as s = 1.
+  LatentRollout predict_frames(const Tensor& R0, const Tensor& R1, std::int64_t n_steps, std::int64_t stride) override {
+    const double frame_dt = dt_ * static_cast<double>(stride);
+    const Tensor J = inertia_->J();
+    const Tensor J_inv = torch::inverse(J);
+    const Tensor omega0_body = body_angular_velocity(R0, R1, frame_dt);
+    const RigidBodyTensors initial{shepperd_quaternion(R0), momentum_from_angular_velocity(omega0_body, J)};
+    const RigidBodyTensors states = rollout(initial, J_inv, frame_dt, substeps_ * stride, n_steps);
+    return {quat_to_matrix(states.inertial_q_body), states.pi_body};
+  }
+
   Inertia inertia_{nullptr};
 };
 
@@ -172,7 +181,8 @@ class LstmModel : public SequenceModel {
     head_ = register_module("head", torch::nn::Linear(50, 6));
   }
 
-  LatentRollout predict(const Tensor& R0, const Tensor& R1, std::int64_t n_steps) override {
+  LatentRollout predict_frames(const Tensor& R0, const Tensor& R1, std::int64_t n_steps, std::int64_t stride) override {
+    TORCH_CHECK(stride == 1, "lstm: no time step to stretch, frame stride must be 1 (got ", stride, ")");
     const std::int64_t batch = R0.size(0);
     const Tensor zeros = torch::zeros({3, batch, 50}, R0.options());
     std::tuple<Tensor, Tensor> state{zeros, zeros};
@@ -207,13 +217,14 @@ class NodeModel : public SequenceModel {
     fc3_ = register_module("fc3", torch::nn::Linear(50, 12));
   }
 
-  LatentRollout predict(const Tensor& R0, const Tensor& R1, std::int64_t n_steps) override {
+  // With stride s: w_0 = (z_1 - z_0) / s and s substeps_ RK4 steps per output.
+  LatentRollout predict_frames(const Tensor& R0, const Tensor& R1, std::int64_t n_steps, std::int64_t stride) override {
     const Tensor z0 = rotation_to_s2s2(R0);
-    Tensor y = torch::cat({z0, rotation_to_s2s2(R1) - z0}, -1);
+    Tensor y = torch::cat({z0, (rotation_to_s2s2(R1) - z0) / static_cast<double>(stride)}, -1);
     const double h = 1.0 / static_cast<double>(substeps_);
     std::vector<Tensor> out;
     for (std::int64_t t = 0; t < n_steps; ++t) {
-      for (std::int64_t k = 0; k < substeps_; ++k) {
+      for (std::int64_t k = 0; k < substeps_ * stride; ++k) {
         const Tensor k1 = f(y);
         const Tensor k2 = f(y + 0.5 * h * k1);
         const Tensor k3 = f(y + 0.5 * h * k2);
@@ -272,13 +283,13 @@ Tensor rotate_images_about_camera_axis(const Tensor& images, const Tensor& phi) 
                         F::GridSampleFuncOptions().mode(torch::kBilinear).padding_mode(torch::kZeros).align_corners(false));
 }
 
-Tensor consensus_loss(SequenceModel& model, const Tensor& R_ae) {
+Tensor consensus_loss(SequenceModel& model, const Tensor& R_ae, std::int64_t stride) {
   const std::int64_t B = R_ae.size(0), L = R_ae.size(1);
   const Tensor first = R_ae.narrow(1, 0, L - 1).flatten(0, 1);   // frame k of pair k
   const Tensor second = R_ae.narrow(1, 1, L - 1).flatten(0, 1);  // frame k+1
   // forward[b][k][s-1] ~ frame k+s, backward[b][k][s-1] ~ frame k+1-s.
-  const Tensor forward = model.predict(first, second, L - 1).inertial_R_body.view({B, L - 1, L - 1, 3, 3});
-  const Tensor backward = model.predict(second, first, L - 1).inertial_R_body.view({B, L - 1, L - 1, 3, 3});
+  const Tensor forward = model.predict(first, second, L - 1, stride).inertial_R_body.view({B, L - 1, L - 1, 3, 3});
+  const Tensor backward = model.predict(second, first, L - 1, stride).inertial_R_body.view({B, L - 1, L - 1, 3, 3});
   std::vector<Tensor> hypotheses;
   for (std::int64_t k = 0; k + 1 < L; ++k) {
     const Tensor before = backward.select(1, k).narrow(1, 0, k + 1).flip({1});  // frames 0 .. k
@@ -290,11 +301,11 @@ Tensor consensus_loss(SequenceModel& model, const Tensor& R_ae) {
   return err.gather(1, best.view({B, 1, 1}).expand({B, 1, L})).mean();
 }
 
-Tensor conservation_loss(SequenceModel& model, const Tensor& R_ae) {
+Tensor conservation_loss(SequenceModel& model, const Tensor& R_ae, std::int64_t stride) {
   const std::int64_t L = R_ae.size(1);
   const Tensor J = model.inertia();
   const Tensor R_t = R_ae.narrow(1, 0, L - 1), R_t1 = R_ae.narrow(1, 1, L - 1);
-  const Tensor omega_body = body_angular_velocity(R_t, R_t1, model.dt());       // (B, L-1, 3)
+  const Tensor omega_body = body_angular_velocity(R_t, R_t1, model.dt() * static_cast<double>(stride));  // (B, L-1, 3)
   const Tensor pi_body = momentum_from_angular_velocity(omega_body, J);
   const Tensor h_inertial = torch::matmul(0.5 * (R_t + R_t1), pi_body.unsqueeze(-1)).squeeze(-1);
   const Tensor energy = (omega_body * pi_body).sum(-1);                          // (B, L-1)
@@ -304,45 +315,84 @@ Tensor conservation_loss(SequenceModel& model, const Tensor& R_ae) {
   return (h_var / (h_inertial.pow(2).sum(-1).mean(1) + kTiny) + e_var / (energy.pow(2).mean(1) + kTiny)).mean();
 }
 
-Tensor fit_loss(SequenceModel& model, const Tensor& R_ae) {
-  const std::int64_t B = R_ae.size(0), L = R_ae.size(1);
-  const Tensor J = model.inertia();
-  const Tensor J_inv = torch::inverse(J);
-  const Tensor target = R_ae.detach();
-  const Tensor q_first = shepperd_quaternion(target.select(1, 0));
-  // The trajectory from R_ae_0 turned by the small body-frame rotation `delta`
-  // with initial momentum `pi0`, frames 0 .. L-1.
-  auto trajectory = [&](const Tensor& delta, const Tensor& pi0, const Tensor& J_inverse) {
-    const Tensor q_delta = torch::cat({torch::ones({B, 1}, delta.options()), 0.5 * delta}, -1);
-    const Tensor q0 = quat_mul(q_first, q_delta / q_delta.norm(2, -1, true));
-    const RigidBodyTensors states = rollout({q0, pi0}, J_inverse, model.dt(), model.substeps(), L - 1);
-    return torch::cat({quat_to_matrix(q0).unsqueeze(1), quat_to_matrix(states.inertial_q_body)}, 1);
-  };
-  Tensor delta = torch::zeros({B, 3}, R_ae.options()).requires_grad_(true);
-  Tensor pi0 = momentum_from_angular_velocity(
-                   body_angular_velocity(target.select(1, 0), target.select(1, 1), model.dt()), J.detach())
-                   .detach()
-                   .requires_grad_(true);
-  {
-    torch::AutoGradMode enable(true);
-    const Tensor J_inv_fixed = J_inv.detach();
-    // Steps of about 0.6 deg in attitude and 1 in momentum (|Pi| is tens).
-    std::vector<torch::optim::OptimizerParamGroup> groups;
-    groups.emplace_back(std::vector<Tensor>{delta}, std::make_unique<torch::optim::AdamOptions>(0.01));
-    groups.emplace_back(std::vector<Tensor>{pi0}, std::make_unique<torch::optim::AdamOptions>(1.0));
-    torch::optim::Adam inner(std::move(groups), torch::optim::AdamOptions(0.01));
-    for (int i = 0; i < kFitIterations; ++i) {
-      inner.zero_grad();
-      (trajectory(delta, pi0, J_inv_fixed) - target).pow(2).sum({-2, -1}).sum().backward();
-      inner.step();
-    }
-  }
-  return (R_ae - trajectory(delta.detach(), pi0.detach(), J_inv)).pow(2).sum({-2, -1}).mean();
+namespace {
+
+// The fit's trajectories: theta (N, 6) = (delta, w) gives frames 0 .. L-1 of
+// the torque-free motion that starts at R_first turned by the small body
+// rotation delta (quaternion (1, delta/2), normalised) with the body angular
+// velocity w / frame_dt (w: the rotation per frame), under J.
+Tensor fit_trajectory(const Tensor& theta, const Tensor& q_first, const Tensor& J, const Tensor& J_inv,
+                      double frame_dt, std::int64_t substeps, std::int64_t L) {
+  const Tensor delta = theta.narrow(-1, 0, 3), w = theta.narrow(-1, 3, 3);
+  const Tensor q_delta = torch::cat({torch::ones_like(delta.narrow(-1, 0, 1)), 0.5 * delta}, -1);
+  const Tensor q0 = quat_mul(q_first, q_delta / q_delta.norm(2, -1, true));
+  const Tensor pi0 = momentum_from_angular_velocity(w / frame_dt, J);
+  const RigidBodyTensors states = rollout({q0, pi0}, J_inv, frame_dt, substeps, L - 1);
+  return torch::cat({quat_to_matrix(q0).unsqueeze(1), quat_to_matrix(states.inertial_q_body)}, 1);
 }
 
-LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const LossWeights& weights, bool report_unused) {
-  TORCH_CHECK(windows.dim() == 5 && windows.size(1) >= 3, "compute_losses: expected (B, L>=3, 3, H, W), got ",
-              windows.sizes());
+}  // namespace
+
+Tensor fit_loss(SequenceModel& model, const Tensor& R_ae, std::int64_t stride) {
+  const std::int64_t B = R_ae.size(0), L = R_ae.size(1);
+  const double frame_dt = model.dt() * static_cast<double>(stride);
+  const std::int64_t substeps = model.substeps() * stride;
+  const Tensor J = model.inertia();
+  const Tensor J_inv = torch::inverse(J);
+  const Tensor q_first = shepperd_quaternion(R_ae.detach().select(1, 0));
+  Tensor theta;  // (B, 6), fitted without gradient, in double
+  {
+    torch::NoGradGuard no_grad;
+    const auto f64 = torch::kFloat64;
+    const Tensor target = R_ae.detach().to(f64).flatten(1);  // (B, 9 L)
+    const Tensor Jd = J.detach().to(f64), Jd_inv = J_inv.detach().to(f64), qd = q_first.to(f64);
+    constexpr double kEps = 1e-6;  // finite-difference step of theta
+    const Tensor probes = torch::cat({torch::zeros({1, 6}, target.options()), kEps * torch::eye(6, target.options())});
+    // Residuals at theta and at its 6 probes: r (B, 9 L), Jacobian^T (B, 6, 9 L).
+    auto linearise = [&](const Tensor& th) {
+      const Tensor at = (th.unsqueeze(1) + probes).flatten(0, 1);                      // (7 B, 6)
+      const Tensor R = fit_trajectory(at, qd.repeat_interleave(7, 0), Jd, Jd_inv, frame_dt, substeps, L);
+      const Tensor r = (R.flatten(1).view({B, 7, -1}) - target.unsqueeze(1));
+      return std::make_pair(r.select(1, 0), (r.narrow(1, 1, 6) - r.narrow(1, 0, 1)) / kEps);
+    };
+    // Start: no turn, the rotation per frame from frames 0 and m (a chord
+    // m frames long averages the frames' error down by m).
+    const std::int64_t m = std::max<std::int64_t>(1, (L - 1) / 4);
+    const Tensor R0 = R_ae.detach().to(f64).select(1, 0), Rm = R_ae.detach().to(f64).select(1, m);
+    theta = torch::cat({torch::zeros({B, 3}, target.options()),
+                        so3_log(torch::matmul(R0.transpose(-1, -2), Rm)) / static_cast<double>(m)}, -1);
+    auto [r, jac_t] = linearise(theta);
+    Tensor cost = r.pow(2).sum(-1), damping = torch::full({B}, 1e-3, target.options());
+    // Levenberg-Marquardt: a step is kept only where it lowers the cost.
+    for (int i = 0; i < kFitIterations; ++i) {
+      const Tensor H = torch::matmul(jac_t, jac_t.transpose(-1, -2));  // (B, 6, 6)
+      const Tensor H_damped = H + damping.view({B, 1, 1}) * torch::diag_embed(torch::diagonal(H, 0, -2, -1) + 1e-9);
+      const Tensor step = torch::linalg::solve(H_damped, -torch::matmul(jac_t, r.unsqueeze(-1)), /*left=*/true).squeeze(-1);
+      const Tensor candidate = theta + step;
+      auto [r_new, jac_new] = linearise(candidate);
+      const Tensor cost_new = r_new.pow(2).sum(-1);
+      const Tensor better = cost_new < cost;  // false where NaN
+      theta = torch::where(better.unsqueeze(-1), candidate, theta);
+      r = torch::where(better.unsqueeze(-1), r_new, r);
+      jac_t = torch::where(better.view({B, 1, 1}), jac_new, jac_t);
+      cost = torch::where(better, cost_new, cost);
+      damping = torch::where(better, damping * 0.3, damping * 10.0);
+    }
+    theta = theta.to(R_ae.dtype());
+  }
+  // theta minimises the cost, so the gradient of the fitted cost is that of
+  // this expression with theta held (the envelope theorem): it reaches the
+  // frames and J, not the fit.
+  return (R_ae - fit_trajectory(theta, q_first, J, J_inv, frame_dt, substeps, L)).pow(2).sum({-2, -1}).mean();
+}
+
+LossTerms compute_losses(SequenceModel& model, const Tensor& all_frames, const LossWeights& weights, bool report_unused) {
+  TORCH_CHECK(all_frames.dim() == 5, "compute_losses: expected (B, L, 3, H, W), got ", all_frames.sizes());
+  const std::int64_t S = weights.frame_stride;
+  TORCH_CHECK(S >= 1, "compute_losses: frame_stride must be >= 1, got ", S);
+  const Tensor windows = S == 1 ? all_frames : all_frames.slice(1, 0, all_frames.size(1), S);
+  TORCH_CHECK(windows.size(1) >= 3, "compute_losses: ", windows.size(1), " frames kept of ", all_frames.size(1),
+              " at frame stride ", S, " (at least 3 needed)");
   const std::int64_t B = windows.size(0);
   const std::int64_t L = windows.size(1);
   const Tensor frames = windows.flatten(0, 1);                     // (B L, 3, H, W)
@@ -352,7 +402,7 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const Loss
   const std::int64_t C = L / K;
   const Tensor R_chunks = R_ae.narrow(1, 0, C * K).reshape({B * C, K, 3, 3});
   const Tensor window_chunks = windows.narrow(1, 0, C * K).reshape({B * C, K, windows.size(2), windows.size(3), windows.size(4)});
-  const LatentRollout dyn = model.predict(R_chunks.select(1, 0), R_chunks.select(1, 1), K - 1);  // t = 1 .. K-1
+  const LatentRollout dyn = model.predict(R_chunks.select(1, 0), R_chunks.select(1, 1), K - 1, S);  // t = 1 .. K-1
   const Tensor targets_dyn = window_chunks.narrow(1, 1, K - 1);
 
   LossTerms t;
@@ -369,17 +419,18 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& windows, const Loss
       return (torch::eye(3, rel.options()) - rel).pow(2).sum({-2, -1}).mean();
     });
     // Reported only when used, as rotate: it costs 2 (L-1) rollouts.
-    t.consensus = weights.consensus != 0.0 ? consensus_loss(model, R_chunks) : unused;
-    t.conservation = weights.conservation != 0.0 ? conservation_loss(model, R_ae) : unused;
-    t.fit = weights.fit != 0.0 ? fit_loss(model, R_chunks) : unused;
+    t.consensus = weights.consensus != 0.0 ? consensus_loss(model, R_chunks, S) : unused;
+    t.conservation = weights.conservation != 0.0 ? conservation_loss(model, R_ae, S) : unused;
+    t.fit = weights.fit != 0.0 ? fit_loss(model, R_chunks, S) : unused;
     t.latent_pi = term(weights.latent_pi, [&] {
       const Tensor J = model.inertia();
       // Pi_ae_i for i = 1 .. L-2 from frames (i, i+1), compared with Pi_dyn_i.
+      const double frame_dt = model.dt() * static_cast<double>(S);
       const Tensor omega_ae =
-          body_angular_velocity(R_chunks.narrow(1, 1, K - 2), R_chunks.narrow(1, 2, K - 2), model.dt());
+          body_angular_velocity(R_chunks.narrow(1, 1, K - 2), R_chunks.narrow(1, 2, K - 2), frame_dt);
       const Tensor pi_ae = momentum_from_angular_velocity(omega_ae, J);
       const Tensor pi_dyn = dyn.pi_body.narrow(1, 0, K - 2);
-      return ((pi_ae - pi_dyn) * model.dt()).pow(2).sum(-1).mean();
+      return ((pi_ae - pi_dyn) * frame_dt).pow(2).sum(-1).mean();
     });
   } else {
     TORCH_CHECK(weights.latent_r == 0.0 && weights.latent_pi == 0.0 && weights.consensus == 0.0 &&

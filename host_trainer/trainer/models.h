@@ -91,14 +91,21 @@ class SequenceModel : public torch::nn::Module {
   // (N, 3, 3) -> (N, 3, 28, 28).
   torch::Tensor decode(const torch::Tensor& inertial_R_body);
   // From the encoded frames 0 and 1 (B, 3, 3) each, the latent rotations of
-  // frames 1 .. n_steps.
-  virtual LatentRollout predict(const torch::Tensor& R0, const torch::Tensor& R1, std::int64_t n_steps) = 0;
+  // frames 1 .. n_steps. With stride s the frames are s dt apart: frames 0
+  // and 1 are the times 0 and s dt, the outputs s dt apart (so3 and node;
+  // the lstm has no time step and takes s = 1 only).
+  LatentRollout predict(const torch::Tensor& R0, const torch::Tensor& R1, std::int64_t n_steps,
+                        std::int64_t stride = 1);
   // The learned J (so3) or an undefined tensor.
   virtual torch::Tensor inertia() { return {}; }
   // Fixes J (so3; InertiaImpl::fix); the baselines throw.
   virtual void fix_inertia(const torch::Tensor& J);
 
  protected:
+  // predict's work, stride >= 1 checked.
+  virtual LatentRollout predict_frames(const torch::Tensor& R0, const torch::Tensor& R1, std::int64_t n_steps,
+                                       std::int64_t stride) = 0;
+
   ModelKind kind_;
   double dt_;
   std::int64_t substeps_;
@@ -124,6 +131,14 @@ struct LossWeights {
   // first two; frames past the last whole chunk are left out of them. 0 (or
   // >= L): the whole window, the paper's.
   std::int64_t rollout_frames = 0;
+  // Every term sees every frame_stride-th frame of the window only (frames
+  // 0, s, 2s, ...; at least 3 must remain), with the time step s dt: the
+  // frames the latent terms compare are s times further apart, so the
+  // rotation between two of them is s times larger against the same encoder
+  // error. 1: every frame, the paper's. rollout_frames counts kept frames.
+  // (Torque-free attitude paths do not depend on the time unit: Pi -> k Pi,
+  // t -> t / k gives the same path, so s dt only keeps Pi in the run's units.)
+  std::int64_t frame_stride = 1;
 };
 
 struct LossTerms {
@@ -165,9 +180,11 @@ struct LossTerms {
 //             only see a fold inside their window.
 //   fit       mean ||R_ae_i - R_fit_i||_F^2, i = 0 .. L-1, R_fit the torque-free
 //             trajectory under the model's J that best fits the whole window:
-//             its initial attitude and momentum are fitted to the detached
-//             R_ae by kFitIterations Adam steps from R_ae_0 and the two-frame
-//             momentum (so3 only). Unlike latent_r, an encoder error of a few
+//             its initial attitude and angular velocity are fitted to the
+//             detached R_ae by kFitIterations Levenberg-Marquardt steps
+//             (finite-difference Jacobian, in double) from R_ae_0 and the
+//             rotation per frame of the chord from frame 0 to frame
+//             max(1, (L-1)/4) (so3 only). Unlike latent_r, an encoder error of a few
 //             degrees costs a few degrees, not the error of a momentum taken
 //             from two frames and carried over the window.
 // Terms with weight 0 are computed without gradient (reported only).
@@ -179,13 +196,14 @@ struct LossTerms {
 torch::Tensor rotate_images_about_camera_axis(const torch::Tensor& images, const torch::Tensor& phi);
 
 // The consensus term of compute_losses for encoded attitudes R_ae (B, L, 3, 3),
-// L >= 3, under the model's dynamics (so3).
-torch::Tensor consensus_loss(SequenceModel& model, const torch::Tensor& R_ae);
+// L >= 3, under the model's dynamics (so3); the frames are `stride` dt apart
+// (LossWeights::frame_stride), as for the two below.
+torch::Tensor consensus_loss(SequenceModel& model, const torch::Tensor& R_ae, std::int64_t stride = 1);
 // The conservation term for R_ae (B, L, 3, 3), L >= 3, under the model's J (so3).
-torch::Tensor conservation_loss(SequenceModel& model, const torch::Tensor& R_ae);
+torch::Tensor conservation_loss(SequenceModel& model, const torch::Tensor& R_ae, std::int64_t stride = 1);
 // The fit term for R_ae (B, L, 3, 3), L >= 3 (so3).
-constexpr int kFitIterations = 20;
-torch::Tensor fit_loss(SequenceModel& model, const torch::Tensor& R_ae);
+constexpr int kFitIterations = 8;  // Levenberg-Marquardt steps
+torch::Tensor fit_loss(SequenceModel& model, const torch::Tensor& R_ae, std::int64_t stride = 1);
 
 // R_z(phi), (N) -> (N, 3, 3).
 torch::Tensor rotation_about_z(const torch::Tensor& phi);

@@ -68,14 +68,23 @@ Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
     } else if (key == "roll") {
       st.rollout_frames = static_cast<std::int64_t>(v);
       if (st.rollout_frames < 3) throw std::runtime_error("--schedule stage '" + text + "': roll must be >= 3");
+    } else if (key == "stride") {
+      st.frame_stride = static_cast<std::int64_t>(v);
+      if (st.frame_stride < 1 || static_cast<double>(st.frame_stride) != v) {
+        throw std::runtime_error("--schedule stage '" + text + "': stride must be a whole number >= 1");
+      }
     } else if (double* weight = weight_of(st.weights, key)) {
       *weight = v;
     } else {
       throw std::runtime_error("--schedule stage '" + text + "': unknown key '" + key +
-                               "' (until, seq, lr, roll, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit)");
+                               "' (until, seq, lr, roll, stride, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit)");
     }
   }
   if (st.seq_len == 0) st.seq_len = max_seq_len;
+  if ((st.seq_len - 1) / st.frame_stride + 1 < 3) {
+    throw std::runtime_error("--schedule stage '" + text + "': stride " + std::to_string(st.frame_stride) +
+                             " keeps fewer than 3 of the window's " + std::to_string(st.seq_len) + " frames");
+  }
   const StageWeights& w = st.weights;
   double total = 0.0;
   for (const auto& entry : kWeightKeys) total += w.*entry.second;

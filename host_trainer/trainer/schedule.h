@@ -12,6 +12,9 @@
 //               --lr; J keeps --lr-inertia when that is set)
 //   roll=K      frames per rollout, 3 <= K (models.h LossWeights::rollout_frames;
 //               default: the whole window)
+//   stride=S    every term sees frames 0, S, 2S, ... of the window only, S dt
+//               apart (models.h LossWeights::frame_stride; default 1); at
+//               least 3 frames must remain
 //   ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit
 //               loss weights (default 0)
 #pragma once
@@ -31,6 +34,7 @@ struct Stage {
   std::int64_t until_windows = -1;  // -1: the last stage, to the end
   std::int64_t seq_len = 0;         // 0: the run's --seq-len
   std::int64_t rollout_frames = 0;  // 0: the whole window
+  std::int64_t frame_stride = 1;    // 1: every frame
   double lr = 0.0;                  // 0: the run's --lr
   StageWeights weights;
 };

@@ -266,6 +266,52 @@ Position load_checkpoint(const std::string& path, torch::nn::Module& model, torc
   return pos;
 }
 
+// The model's weights from a checkpoint (checkpoint_bytes' "model").
+void load_model_weights(const std::string& path, torch::nn::Module& model, const torch::Device& device) {
+  if (!fs::exists(path)) throw std::runtime_error("--init-from: " + path + " is missing");
+  torch::serialize::InputArchive archive;
+  archive.load_from(path, device);
+  torch::serialize::InputArchive model_archive;
+  archive.read("model", model_archive);
+  try {
+    model.load(model_archive);
+  } catch (const c10::Error& e) {
+    throw std::runtime_error("--init-from: " + path + " does not hold this model's weights (" +
+                             std::string(e.what_without_backtrace()) + ")");
+  }
+}
+
+// config.json's "init_from" and "diagnostic" for --init-from: the source's
+// path, model and window count; the source's diagnostic (or its own source's)
+// carries over, since the weights saw the truth.
+struct InitSource {
+  json record;            // null without --init-from
+  std::string diagnostic;  // the source's effective diagnostic, "" if none
+};
+
+InitSource init_source(const TrainOptions& o) {
+  if (o.init_from.empty()) return {};
+  const RunConfig source = read_run_config(o.init_from);
+  if (source.json.value("model", std::string()) != o.model) {
+    throw std::runtime_error("--init-from " + o.init_from + ": a " + source.json.value("model", std::string("?")) +
+                             " run, not --model " + o.model);
+  }
+  InitSource s;
+  s.diagnostic = source.json.value("diagnostic", std::string());
+  s.record = {{"run", fs::absolute(o.init_from).lexically_normal().string()},
+              {"source_diagnostic", s.diagnostic},
+              {"source_data", source.json.value("data", std::string())}};
+  return s;
+}
+
+// The run's own diagnostic, or, started from a diagnostic run, that one's
+// marked as inherited (rbd-export and ./rbd reproduce refuse both).
+std::string effective_diagnostic(const TrainOptions& o) {
+  if (!o.diagnostic.empty()) return o.diagnostic;
+  const std::string inherited = init_source(o).diagnostic;
+  return inherited.empty() ? "" : inherited + " (inherited through --init-from)";
+}
+
 json make_config_json(const TrainOptions& o, const Dataset& data, const json& loss_weights, const std::string& preset) {
   const DatasetMeta& m = data.meta();
   return {{"format", "rbd-run"},
@@ -293,7 +339,8 @@ json make_config_json(const TrainOptions& o, const Dataset& data, const json& lo
           {"loss_weights", loss_weights},
           {"schedule", o.schedule},
           {"lr_inertia", o.lr_inertia},
-          {"diagnostic", o.diagnostic},
+          {"diagnostic", effective_diagnostic(o)},
+          {"init_from", init_source(o).record},
           {"epochs", o.epochs},
           {"optimizer", "adam"},
           {"best_checkpoint_metric", "val dyn"}};
@@ -303,7 +350,7 @@ json make_config_json(const TrainOptions& o, const Dataset& data, const json& lo
 // Runs written before a key existed get its neutral value.
 const char* const kFixedKeys[] = {"dataset", "model",  "seq_len",      "batch",      "world_size", "micro_batches",
                                   "lr",      "weight_decay", "grad_clip", "seed",    "substeps",   "loss_weights",
-                                  "schedule", "lr_inertia",  "diagnostic"};
+                                  "schedule", "lr_inertia",  "diagnostic", "init_from"};
 json fixed_value(const json& config, const char* key) {
   if (!config.contains(key)) {
     if (std::strcmp(key, "world_size") == 0 || std::strcmp(key, "micro_batches") == 0) return 1;
@@ -415,6 +462,9 @@ std::vector<Stage> run_stages(const TrainOptions& o, ModelKind kind, const LossW
                                st.weights.conservation != 0.0 || st.weights.fit != 0.0)) {
       throw std::runtime_error("--schedule: the latent losses need the so3 model");
     }
+    if (kind == ModelKind::kLstm && st.frame_stride != 1) {
+      throw std::runtime_error("--schedule: the lstm has no time step to stretch (stride must be 1)");
+    }
   }
   return stages;
 }
@@ -431,6 +481,7 @@ LossWeights stage_loss_weights(const Stage& st) {
   w.conservation = st.weights.conservation;
   w.fit = st.weights.fit;
   w.rollout_frames = st.rollout_frames;
+  w.frame_stride = st.frame_stride;
   return w;
 }
 
@@ -598,6 +649,10 @@ TrainSummary run_training(const TrainOptions& o) {
                                                           std::min(o.curve_horizon, data.frames() - 2), device,
                                                           diagnostic == Diagnostic::kSupervisedDecoder)
                            : nullptr);
+  if (!o.init_from.empty() && !o.resume) {
+    load_model_weights(o.init_from + "/checkpoint_last.pt", model, device);
+    fix_true_inertia();
+  }
   if (o.resume) {
     pos = load_checkpoint(last_path, model, optimizer, device);
     if (writer) keep_jsonl_lines_up_to(metrics_path, "epoch", pos.epoch);

@@ -45,6 +45,12 @@ struct TrainOptions {
   // A diagnostic ceiling that trains against the truth (learning_curve.h):
   // "" (a normal run), supervised-encoder or supervised-decoder.
   std::string diagnostic;
+  // A run directory whose checkpoint_last.pt gives the initial weights (the
+  // networks, J and BatchNorm statistics; not the optimiser's moments, the
+  // window count or the generator). For screening losses from a given
+  // encoder; a run started from a diagnostic run is itself marked
+  // diagnostic (its weights saw the truth).
+  std::string init_from;
   // Learning curve (learning_curve.h): a point every curve_minutes of
   // training time (0: none) on curve_trajectories validation trajectories,
   // predictions curve_horizon frames ahead.

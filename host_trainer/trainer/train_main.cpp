@@ -59,7 +59,7 @@ int main(int argc, char** argv) {
                  "weight of the fit term: every frame against the torque-free trajectory fitted to its whole "
                  "window (so3 only; default 0)");
   app.add_option("--schedule", o.schedule,
-                 "curriculum: stages 'until=WINDOWS,seq=K,ae=W,dyn=W,latent_r=W,latent_pi=W,spread=W,rotate=W,consensus=W,conservation=W,fit=W,roll=K,lr=X;...' "
+                 "curriculum: stages 'until=WINDOWS,seq=K,ae=W,dyn=W,latent_r=W,latent_pi=W,spread=W,rotate=W,consensus=W,conservation=W,fit=W,roll=K,stride=S,lr=X;...' "
                  "(docs/training.md); replaces --loss-preset and --w-*");
   app.add_option("--lr-inertia", o.lr_inertia, "Adam learning rate of J (so3); 0: --lr")->capture_default_str();
   app.add_option("--diagnostic", o.diagnostic,
@@ -67,6 +67,9 @@ int main(int argc, char** argv) {
                  "the true attitudes) or true-inertia (J fixed at the true inertia, the normal losses); for "
                  "reference curves only; rbd-export and ./rbd reproduce refuse such runs")
       ->check(CLI::IsMember({"supervised-encoder", "supervised-decoder", "true-inertia"}));
+  app.add_option("--init-from", o.init_from,
+                 "start from the weights (networks, J) of this run directory's checkpoint_last.pt, with a fresh "
+                 "optimiser and window count; a run started from a diagnostic run is marked diagnostic too");
   auto* curve = app.add_option_group("Learning curve", "validation figures against the truth while training "
                                                        "(learning_curve.jsonl; never used by a loss)");
   curve->add_option("--curve-minutes", o.curve_minutes, "a point every this many minutes of training (0: none)")

@@ -17,6 +17,7 @@
 #include <map>
 #include <random>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "models.h"
@@ -68,6 +69,11 @@ TEST(Schedule, RefusesMalformedSchedules) {
   EXPECT_EQ(fields[0].weights.consensus, 1.0);
   EXPECT_EQ(fields[0].weights.conservation, 0.5);
   EXPECT_EQ(tr::parse_schedule("ae=1", 10)[0].lr, 0.0);  // the run's --lr
+  EXPECT_EQ(tr::parse_schedule("ae=1", 10)[0].frame_stride, 1);
+  EXPECT_EQ(tr::parse_schedule("stride=4,ae=1", 9)[0].frame_stride, 4);  // frames 0, 4, 8
+  for (const char* bad : {"stride=0,ae=1", "stride=1.5,ae=1", "stride=5,ae=1", "seq=6,stride=3,ae=1"}) {
+    EXPECT_THROW(tr::parse_schedule(bad, 9), std::runtime_error) << bad << ": fewer than 3 frames or not whole";
+  }
 }
 
 // ------------------------------------------------------------ spread prior
@@ -235,7 +241,7 @@ TEST(Fit, CostsAnEncoderErrorOfAFewDegreesAFewDegreesUnlikeTheTwoFrameRollout) {
   const torch::Tensor rolled = model->predict(noisy.select(1, 0), noisy.select(1, 1), L - 1).inertial_R_body;
   const double two_frame = (noisy.narrow(1, 1, L - 1) - rolled).pow(2).sum({-2, -1}).mean().item<double>();
   std::printf("noise %.4f, fit %.4f, two-frame rollout %.4f\n", noise, fit, two_frame);
-  EXPECT_LT(fit, 1.5 * noise);
+  EXPECT_LT(fit, noise);  // converged: 6 of the window's 30 degrees of freedom fitted
   EXPECT_GT(two_frame, 3.0 * fit);
   // The gradient reaches J through the fitted trajectory.
   tr::fit_loss(*model, noisy).backward();
@@ -244,6 +250,35 @@ TEST(Fit, CostsAnEncoderErrorOfAFewDegreesAFewDegreesUnlikeTheTwoFrameRollout) {
     if (p.key().rfind("inertia.", 0) == 0 && p.value().grad().defined()) grad += p.value().grad().abs().sum().item<double>();
   }
   EXPECT_GT(grad, 0.0);
+}
+
+TEST(FrameStride, IsEverySthFrameAtTheTimeStepSdt) {
+  // A model at dt given every 3rd frame with stride 3 must compute what a
+  // model at 3 dt (3 substeps: the same RK4 step) computes on those frames.
+  const std::int64_t S = 3, L = 13;
+  torch::manual_seed(5);
+  auto strided = tr::make_model(tr::ModelKind::kSo3, 1e-3, 1);
+  torch::manual_seed(5);
+  auto coarse = tr::make_model(tr::ModelKind::kSo3, 3e-3, 3);
+  torch::manual_seed(6);
+  const torch::Tensor images = torch::rand({2, L, 3, 28, 28});
+  tr::LossWeights w;
+  w.fit = 1.0;
+  w.conservation = 1.0;
+  w.frame_stride = S;
+  const tr::LossTerms a = tr::compute_losses(*strided, images, w);
+  w.frame_stride = 1;
+  const tr::LossTerms b = tr::compute_losses(*coarse, images.slice(1, 0, L, S), w);  // frames 0, 3, .., 12
+  for (const auto& [name, x, y] : {std::tuple{"ae", a.ae, b.ae}, {"dyn", a.dyn, b.dyn}, {"latent_r", a.latent_r, b.latent_r},
+                                   {"latent_pi", a.latent_pi, b.latent_pi}, {"fit", a.fit, b.fit},
+                                   {"conservation", a.conservation, b.conservation}}) {
+    EXPECT_NEAR(x.item<double>(), y.item<double>(), 1e-5 * std::abs(y.item<double>()) + 1e-9) << name;
+  }
+  // The lstm has no time step to stretch.
+  const torch::Tensor R = consistent_window(*strided, 2);
+  auto lstm = tr::make_model(tr::ModelKind::kLstm, 1e-3, 1);
+  EXPECT_THROW(lstm->predict(R.select(1, 0), R.select(1, 1), 3, S), c10::Error);
+  EXPECT_NO_THROW(lstm->predict(R.select(1, 0), R.select(1, 1), 3, 1));
 }
 
 // ------------------------------------------------------------ runs
@@ -406,7 +441,8 @@ TEST_F(LearningRuns, NoGroundTruthReachesTrainingButTheDiagnosticUsesIt) {
       a.lr_inertia = b.lr_inertia = 3e-3;
     } else {
       a.schedule = b.schedule =
-          "until=16,roll=3,lr=2e-3,latent_r=1,latent_pi=1,consensus=1,conservation=1,fit=1,rotate=1,spread=1; ae=1,dyn=1";
+          "until=16,roll=3,lr=2e-3,latent_r=1,latent_pi=1,consensus=1,conservation=1,fit=1,rotate=1,spread=1; "
+          "stride=2,ae=1,dyn=1,latent_r=1";
     }
     const auto ma = train_and_read(a), mb = train_and_read(b);
     ASSERT_EQ(ma.size(), mb.size());
@@ -454,6 +490,24 @@ TEST_F(LearningRuns, SupervisedEncoderCeilingLearnsTheAttitude) {
   std::printf("supervised encoder: aligned median attitude error %.1f -> %.1f deg\n", first, last);
   EXPECT_LT(last, 25.0);
   EXPECT_LT(last, 0.5 * first);
+
+  // A run started from it begins where it ended, and is marked diagnostic:
+  // its weights saw the truth.
+  tr::TrainOptions o = options(root_ + "/data", root_ + "/from-ceiling");
+  o.epochs = 1;
+  o.batch = 16;
+  o.seq_len = 4;
+  o.curve_minutes = 1e-9;
+  o.init_from = root_ + "/run";
+  tr::run_training(o);
+  const auto started = curve_lines(o.out_dir);
+  ASSERT_GE(started.size(), 2u);
+  EXPECT_EQ(started.front().at("windows_seen").get<std::int64_t>(), 0);
+  EXPECT_NEAR(started.front().at("att_enc_median_deg").get<double>(), last, 1e-9);
+  std::ifstream in(o.out_dir + "/config.json");
+  const nlohmann::json config = nlohmann::json::parse(in);
+  EXPECT_EQ(config.at("diagnostic"), "supervised-encoder (inherited through --init-from)");
+  EXPECT_EQ(config.at("init_from").at("run"), fs::absolute(root_ + "/run").lexically_normal().string());
 }
 
 TEST_F(LearningRuns, TrueInertiaDiagnosticHoldsTheTrueJAndTrainsTheRest) {
@@ -500,6 +554,15 @@ TEST_F(LearningRuns, RefusesBadLearningOptions) {
   expect_refused([](tr::TrainOptions& o) { o.model = "node"; o.w_conservation = 1.0; }, "conservation node");
   expect_refused([](tr::TrainOptions& o) { o.schedule = "consensus=1"; o.model = "lstm"; }, "consensus lstm");
   expect_refused([](tr::TrainOptions& o) { o.model = "node"; o.w_fit = 1.0; }, "fit node");
+  expect_refused([](tr::TrainOptions& o) { o.schedule = "stride=2,ae=1"; o.model = "lstm"; }, "stride lstm");
+  expect_refused([&](tr::TrainOptions& o) { o.init_from = root_ + "/no-such-run"; }, "init-from missing");
+  tr::TrainOptions lstm = options(data, root_ + "/lstm-source");
+  lstm.epochs = 1;
+  lstm.batch = 8;
+  lstm.seq_len = 4;
+  lstm.model = "lstm";
+  tr::run_training(lstm);
+  expect_refused([&](tr::TrainOptions& o) { o.init_from = lstm.out_dir; }, "init-from another model");
 }
 
 }  // namespace
