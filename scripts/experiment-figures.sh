@@ -25,6 +25,12 @@ esac
 mkdir -p "$OUT"
 
 curve() { echo "$1=$CURVES/prism-$2.jsonl"; }
+# attitude_figure FILE TITLE CURVE...: the median aligned attitude error by windows seen.
+attitude_figure() {
+  local file="$1" title="$2"
+  shift 2
+  "$PLOT" --curves --metric att_enc_median_deg --x windows_seen --y-label "deg" --title "$title" --out "$OUT/$file" "$@"
+}
 main=("$(curve ceiling-encoder ceiling-encoder)" "$(curve control control)" "$(curve E1-rotate e1-rotate)"
       "$(curve E2-encoder-first e2-encoder-first)" "$(curve E3-priors-only e3-rotate-only)"
       "$(curve E4-seq3 e4-short-windows)" "$(curve E5-seq20 e5-long-windows)")
@@ -64,9 +70,17 @@ second=("$(curve E7-encoder-only-long e7-encoder-long)" "$(curve E8-consensus e8
 ceiling=("$(curve E15-E2-stage0 e15-from-ceiling)" "$(curve E16-latent e16-from-ceiling-latent)"
          "$(curve E17-rotate e17-from-ceiling-rotate)" "$(curve E18-latent-true-J e18-from-ceiling-true-inertia)"
          "$(curve E19-fit-true-J e19-fit-from-ceiling-true-inertia)")
-"$PLOT" --curves --metric att_enc_median_deg --x windows_seen --y-label "deg" \
-  --title "prism: from a supervised encoder (6-8 deg) to self-supervised terms" \
-  --out "$OUT/attitude-from-ceiling.png" "${ceiling[@]}"
+attitude_figure attitude-from-ceiling.png "prism: from a supervised encoder (6-8 deg) to self-supervised terms" "${ceiling[@]}"
 "$PLOT" --curves --metric pred_mse_x1e3 --x windows_seen --y-label "pixel MSE x1e3" \
   --title "prism: 30-step predicted-frame pixel MSE (hold frame 1: 71.8)" \
   --out "$OUT/pred-mse.png" "$(curve control control)" "$(curve E2-encoder-first e2-encoder-first)"
+# The third round: from the ceiling with a fresh optimiser (E20-E25), by stride.
+screen=("$(curve E20-stride1 e20-from-ceiling-stride1)" "$(curve E21-stride4 e21-from-ceiling-stride4)"
+        "$(curve E22-stride8 e22-from-ceiling-stride8)" "$(curve E23-stride12 e23-from-ceiling-stride12)"
+        "$(curve E24-fit e24-from-ceiling-fit)" "$(curve E25-fit-stride4 e25-from-ceiling-fit-stride4)")
+attitude_figure attitude-from-ceiling-stride.png "prism: from a supervised encoder, by frame stride" "${screen[@]}"
+# From scratch at stride 12 (E26-E30).
+scratch=("$(curve E26-stride12 e26-stride12)" "$(curve E27-rotate e27-stride12-rotate)"
+         "$(curve E28-ae-dyn e28-stride12-ae-dyn)" "$(curve E29-spread10 e29-stride12-spread10)"
+         "$(curve E30-spread3 e30-stride12-spread3)")
+attitude_figure attitude-stride12.png "prism: from scratch at frame stride 12" "${scratch[@]}"

@@ -69,41 +69,92 @@ std::vector<double> aligned_angle_errors(const AttitudeAlignment& a, const std::
   return err;
 }
 
-AttitudeAlignment align_attitudes(const std::vector<Eigen::Matrix3d>& latent,
-                                  const std::vector<Eigen::Matrix3d>& truth) {
+namespace {
+
+// mean, median and max of angle_error_rad.
+void summarise(AttitudeAlignment& a) {
+  std::vector<double> sorted = a.angle_error_rad;
+  std::sort(sorted.begin(), sorted.end());
+  double sum = 0.0;
+  for (double e : sorted) sum += e;
+  a.mean_rad = sum / static_cast<double>(sorted.size());
+  a.median_rad = sorted[sorted.size() / 2];
+  a.max_rad = sorted.back();
+}
+
+}  // namespace
+
+namespace {
+
+// latent_i ~ A truth_i S_i C^T with S_i from `symmetries` (the identity
+// alone: the plain alignment), by alternating steps from 24 starting C:
+// A and C by orthogonal Procrustes, each S_i the one of least Frobenius
+// error, i.e. the largest trace(S^T truth_i^T A^T latent_i C).
+AttitudeAlignment align_with(const std::vector<Eigen::Matrix3d>& latent, const std::vector<Eigen::Matrix3d>& truth,
+                             const std::vector<Eigen::Matrix3d>& symmetries) {
   if (latent.size() != truth.size() || latent.empty()) {
     throw std::runtime_error("align_attitudes: need equally many (>0) latent and true rotations");
   }
   AttitudeAlignment best;
+  std::vector<Eigen::Matrix3d> best_turned;
   double best_cost = std::numeric_limits<double>::infinity();
+  std::vector<Eigen::Matrix3d> turned(truth);  // truth_i S_i
   for (const Eigen::Matrix3d& C0 : cube_rotations()) {
     Eigen::Matrix3d A = Eigen::Matrix3d::Identity();
     Eigen::Matrix3d C = C0;
+    turned = truth;
     for (int iter = 0; iter < 50; ++iter) {
       Eigen::Matrix3d MA = Eigen::Matrix3d::Zero();
-      for (std::size_t i = 0; i < latent.size(); ++i) MA += latent[i] * (truth[i] * C.transpose()).transpose();
+      for (std::size_t i = 0; i < latent.size(); ++i) MA += latent[i] * (turned[i] * C.transpose()).transpose();
       A = procrustes_rotation(MA);
       Eigen::Matrix3d MC = Eigen::Matrix3d::Zero();
-      for (std::size_t i = 0; i < latent.size(); ++i) MC += latent[i].transpose() * A * truth[i];
+      for (std::size_t i = 0; i < latent.size(); ++i) MC += latent[i].transpose() * A * turned[i];
       C = procrustes_rotation(MC);
+      if (symmetries.size() < 2) continue;
+      for (std::size_t i = 0; i < latent.size(); ++i) {
+        const Eigen::Matrix3d M = truth[i].transpose() * A.transpose() * latent[i] * C;
+        double best_trace = -std::numeric_limits<double>::infinity();
+        for (const Eigen::Matrix3d& S : symmetries) {
+          const double tr = (S.transpose() * M).trace();
+          if (tr > best_trace) {
+            best_trace = tr;
+            turned[i] = truth[i] * S;
+          }
+        }
+      }
     }
     double cost = 0.0;
-    for (std::size_t i = 0; i < latent.size(); ++i) cost += (latent[i] - A * truth[i] * C.transpose()).squaredNorm();
+    for (std::size_t i = 0; i < latent.size(); ++i) cost += (latent[i] - A * turned[i] * C.transpose()).squaredNorm();
     if (cost < best_cost) {
       best_cost = cost;
       best.A = A;
       best.C = C;
+      best_turned = turned;
     }
   }
-  best.angle_error_rad = aligned_angle_errors(best, latent, truth);
-  std::vector<double> sorted = best.angle_error_rad;
-  std::sort(sorted.begin(), sorted.end());
-  double sum = 0.0;
-  for (double e : sorted) sum += e;
-  best.mean_rad = sum / static_cast<double>(sorted.size());
-  best.median_rad = sorted[sorted.size() / 2];
-  best.max_rad = sorted.back();
+  best.angle_error_rad = aligned_angle_errors(best, latent, best_turned);
+  summarise(best);
   return best;
+}
+
+}  // namespace
+
+AttitudeAlignment align_attitudes(const std::vector<Eigen::Matrix3d>& latent,
+                                  const std::vector<Eigen::Matrix3d>& truth) {
+  return align_with(latent, truth, {Eigen::Matrix3d::Identity()});
+}
+
+AttitudeAlignment align_attitudes_up_to_symmetry(const std::vector<Eigen::Matrix3d>& latent,
+                                                 const std::vector<Eigen::Matrix3d>& truth,
+                                                 const Eigen::Matrix3d& J_true) {
+  const Eigen::Matrix3d P = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(0.5 * (J_true + J_true.transpose())).eigenvectors();
+  std::vector<Eigen::Matrix3d> symmetries{Eigen::Matrix3d::Identity()};
+  for (int axis = 0; axis < 3; ++axis) {
+    Eigen::Vector3d d = -Eigen::Vector3d::Ones();
+    d[axis] = 1.0;  // a half turn about principal axis `axis`
+    symmetries.push_back(P * d.asDiagonal() * P.transpose());
+  }
+  return align_with(latent, truth, symmetries);
 }
 
 }  // namespace rbd::host

@@ -31,6 +31,18 @@ struct AttitudeAlignment {
 AttitudeAlignment align_attitudes(const std::vector<Eigen::Matrix3d>& latent,
                                   const std::vector<Eigen::Matrix3d>& truth);
 
+// As align_attitudes, but each pair may take its true attitude turned by a
+// symmetry of torque-free motion under J_true: truth_i S_i with S_i the
+// identity or a half turn about one of J_true's principal axes. Torque-free
+// motion maps to torque-free motion under R -> R S, so the dynamics cannot
+// tell such latents apart, and a latent whose S changes between regions of
+// SO(3) is right up to those switches: this figure is small for it, the
+// plain one is not. The S_i are a third step of align_attitudes' alternation
+// (each the one of least Frobenius error), from the same 24 starts.
+AttitudeAlignment align_attitudes_up_to_symmetry(const std::vector<Eigen::Matrix3d>& latent,
+                                                 const std::vector<Eigen::Matrix3d>& truth,
+                                                 const Eigen::Matrix3d& J_true);
+
 // Angle error of each pair under a given alignment.
 std::vector<double> aligned_angle_errors(const AttitudeAlignment& alignment, const std::vector<Eigen::Matrix3d>& latent,
                                          const std::vector<Eigen::Matrix3d>& truth);

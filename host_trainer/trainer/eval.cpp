@@ -190,9 +190,16 @@ EvalReport run_evaluation(const EvalOptions& o) {
       r.latent_prediction_error_deg_mean[i % static_cast<std::size_t>(H)] +=
           pred_err[i] * kRadToDeg / static_cast<double>(r.trajectories);
     }
+    Eigen::Matrix3d J_true;
+    for (int a = 0; a < 3; ++a)
+      for (int c = 0; c < 3; ++c) J_true(a, c) = data.meta().J[static_cast<std::size_t>(3 * a + c)];
+    const AttitudeAlignment up_to_symmetry = rbd::host::align_attitudes_up_to_symmetry(latent_ae, truth_ae, J_true);
+    r.latent_encoder_error_deg_median = alignment.median_rad * kRadToDeg;
+    r.latent_encoder_error_deg_median_up_to_symmetry = up_to_symmetry.median_rad * kRadToDeg;
     latent_error = {{"encoder", {{"mean", r.latent_encoder_error_deg_mean},
-                                 {"median", alignment.median_rad * kRadToDeg},
-                                 {"max", r.latent_encoder_error_deg_max}}},
+                                 {"median", r.latent_encoder_error_deg_median},
+                                 {"max", r.latent_encoder_error_deg_max},
+                                 {"median_up_to_symmetry", r.latent_encoder_error_deg_median_up_to_symmetry}}},
                     {"prediction_mean_per_step", r.latent_prediction_error_deg_mean},
                     {"alignment", "latent ~ A truth C^T, least squares over all encoded frames of the split"}};
   }
@@ -273,9 +280,11 @@ EvalReport run_evaluation(const EvalOptions& o) {
   std::printf("  pixel MSE x1e3 (prediction):     %.3f +- %.3f\n", r.pixel_mse_x1e3_mean, r.pixel_mse_x1e3_std);
   if (r.has_latent) {
     std::printf("  pixel MSE x1e3 (autoencoder):    %.3f\n", r.ae_pixel_mse_x1e3);
-    std::printf("  latent attitude error (encoder): mean %.2f deg, max %.2f deg; prediction at t=%lld: %.2f deg\n",
-                r.latent_encoder_error_deg_mean, r.latent_encoder_error_deg_max, static_cast<long long>(H + 1),
-                r.latent_prediction_error_deg_mean.back());
+    std::printf("  latent attitude error (encoder): mean %.2f deg, median %.2f deg, max %.2f deg; prediction at t=%lld: %.2f deg\n",
+                r.latent_encoder_error_deg_mean, r.latent_encoder_error_deg_median, r.latent_encoder_error_deg_max,
+                static_cast<long long>(H + 1), r.latent_prediction_error_deg_mean.back());
+    std::printf("  encoder median up to the half turns about J's principal axes: %.2f deg\n",
+                r.latent_encoder_error_deg_median_up_to_symmetry);
   } else {
     std::printf("  autoencoder error, latent attitude error, principal moments: not defined for hgn\n"
                 "    (its latent is not a rotation, it has no J, and its encoder takes two frames; null in report.json)\n");

@@ -38,6 +38,10 @@ struct EvalReport {
   std::array<double, 3> learned_moments{}, true_moments{}, moments_rel_error{};
   double moments_max_rel_error = 0.0;
   double latent_encoder_error_deg_mean = 0.0, latent_encoder_error_deg_max = 0.0;
+  double latent_encoder_error_deg_median = 0.0;
+  // The median with each frame free to take a half turn about a principal
+  // axis of the true J (alignment.h, align_attitudes_up_to_symmetry).
+  double latent_encoder_error_deg_median_up_to_symmetry = 0.0;
   std::vector<double> latent_prediction_error_deg_mean;       // t = 2 .. horizon + 1 (has_latent; else empty)
   std::string out_dir;
 };

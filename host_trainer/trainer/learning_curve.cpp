@@ -130,6 +130,10 @@ json CurveProbe::measure(SequenceModel* model, HgnModel* hgn) const {
   const rbd::host::AttitudeAlignment global = rbd::host::align_attitudes(latent, truth);
   out["att_enc_mean_deg"] = global.mean_rad * kRadToDeg;
   out["att_enc_median_deg"] = global.median_rad * kRadToDeg;
+  Eigen::Matrix3d J_true;
+  for (int a = 0; a < 3; ++a)
+    for (int c = 0; c < 3; ++c) J_true(a, c) = J_true_[static_cast<std::size_t>(3 * a + c)];
+  out["att_enc_sym_median_deg"] = rbd::host::align_attitudes_up_to_symmetry(latent, truth, J_true).median_rad * kRadToDeg;
   std::vector<double> per_traj;
   for (std::int64_t b = 0; b < B; ++b) {
     const auto first = static_cast<std::ptrdiff_t>(b * n_frames), last = first + n_frames;

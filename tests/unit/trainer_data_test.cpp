@@ -167,6 +167,30 @@ TEST(Alignment, RecoversFixedFrameChanges) {
   EXPECT_NEAR(al2.max_rad, 0.1, 2e-3);
 }
 
+TEST(Alignment, UpToSymmetryForgivesHalfTurnsAboutPrincipalAxesOnly) {
+  std::mt19937_64 rng(5);
+  const Eigen::Matrix3d A = rbd_test::random_quaternion(rng).toRotationMatrix();
+  const Eigen::Matrix3d C = rbd_test::random_quaternion(rng).toRotationMatrix();
+  const Eigen::Matrix3d P = rbd_test::random_quaternion(rng).toRotationMatrix();  // J's principal axes
+  const Eigen::Matrix3d J = P * Eigen::Vector3d(0.4, 1.4, 1.7).asDiagonal() * P.transpose();
+  // Half a turn about principal axis 2 on a third of the frames, about axis 0
+  // on another third: right everywhere up to switches the dynamics cannot see.
+  const Eigen::Matrix3d half_turn_2 = P * Eigen::Vector3d(-1, -1, 1).asDiagonal() * P.transpose();
+  const Eigen::Matrix3d half_turn_0 = P * Eigen::Vector3d(1, -1, -1).asDiagonal() * P.transpose();
+  std::vector<Eigen::Matrix3d> truth, switched, wrong;
+  for (int i = 0; i < 300; ++i) {
+    truth.push_back(rbd_test::random_quaternion(rng).toRotationMatrix());
+    const Eigen::Matrix3d S = i % 3 == 0 ? Eigen::Matrix3d::Identity() : (i % 3 == 1 ? half_turn_2 : half_turn_0);
+    switched.push_back(A * truth.back() * S * C.transpose());
+    // A quarter turn is no symmetry of J.
+    wrong.push_back(A * truth.back() * (i % 2 ? Eigen::Matrix3d(Eigen::AngleAxisd(M_PI / 2, P.col(2))) : Eigen::Matrix3d::Identity()) *
+                    C.transpose());
+  }
+  EXPECT_GT(rbd::host::align_attitudes(switched, truth).median_rad, 1.0);
+  EXPECT_LT(rbd::host::align_attitudes_up_to_symmetry(switched, truth, J).max_rad, 1e-6);
+  EXPECT_GT(rbd::host::align_attitudes_up_to_symmetry(wrong, truth, J).median_rad, 0.5);
+}
+
 TEST(Alignment, PrincipalMomentsIgnoreScaleAndFrame) {
   std::mt19937_64 rng(4);
   const Eigen::Matrix3d C = rbd_test::random_quaternion(rng).toRotationMatrix();

@@ -335,8 +335,8 @@ TEST_F(LearningRuns, WritesALearningCurveAndTrimsItOnResume) {
   double previous_minutes = -1.0;
   for (const auto& j : lines) {
     for (const char* key : {"minutes", "windows_seen", "epoch", "stage", "att_enc_mean_deg", "att_enc_median_deg",
-                            "att_enc_traj_mean_deg", "att_enc_traj_median_deg", "att_pred_mean_deg", "att_pred_last_deg",
-                            "J_m0", "J_m1", "J_max_rel_err", "ae_mse_x1e3", "pred_mse_x1e3", "hold_mse_x1e3"}) {
+                            "att_enc_traj_mean_deg", "att_enc_traj_median_deg", "att_enc_sym_median_deg", "att_pred_mean_deg",
+                            "att_pred_last_deg", "J_m0", "J_m1", "J_max_rel_err", "ae_mse_x1e3", "pred_mse_x1e3", "hold_mse_x1e3"}) {
       ASSERT_TRUE(j.contains(key)) << key << " in " << j.dump();
     }
     EXPECT_EQ(j.at("horizon").get<int>(), 14);
