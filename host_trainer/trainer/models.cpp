@@ -333,8 +333,18 @@ Tensor fit_trajectory(const Tensor& theta, const Tensor& q_first, const Tensor& 
 
 }  // namespace
 
-Tensor fit_loss(SequenceModel& model, const Tensor& R_ae, std::int64_t stride) {
+Tensor fit_loss(SequenceModel& model, const Tensor& R_ae, std::int64_t stride, double robust_scale) {
+  TORCH_CHECK(robust_scale >= 0.0, "fit_loss: robust_scale must be >= 0");
   const std::int64_t B = R_ae.size(0), L = R_ae.size(1);
+  const double c = robust_scale;
+  // Per frame e = ||R_ae - R_fit||_F^2; the window's cost is sum e, or with
+  // c > 0 the Cauchy cost sum c log(1 + e / c), which counts a frame far off
+  // the trajectory (an encoder that confused a face) about log e, not e.
+  auto frame_errors = [&](const Tensor& r) { return r.reshape({B, L, 9}).pow(2).sum(-1); };  // (B, L)
+  auto window_cost = [&](const Tensor& r) {
+    const Tensor e = frame_errors(r);
+    return c > 0.0 ? (c * torch::log1p(e / c)).sum(-1) : e.sum(-1);
+  };
   const double frame_dt = model.dt() * static_cast<double>(stride);
   const std::int64_t substeps = model.substeps() * stride;
   const Tensor J = model.inertia();
@@ -362,15 +372,20 @@ Tensor fit_loss(SequenceModel& model, const Tensor& R_ae, std::int64_t stride) {
     theta = torch::cat({torch::zeros({B, 3}, target.options()),
                         so3_log(torch::matmul(R0.transpose(-1, -2), Rm)) / static_cast<double>(m)}, -1);
     auto [r, jac_t] = linearise(theta);
-    Tensor cost = r.pow(2).sum(-1), damping = torch::full({B}, 1e-3, target.options());
-    // Levenberg-Marquardt: a step is kept only where it lowers the cost.
+    Tensor cost = window_cost(r), damping = torch::full({B}, 1e-3, target.options());
+    // Levenberg-Marquardt: a step is kept only where it lowers the cost. With
+    // c > 0 each frame's residuals carry the weight sqrt(1 / (1 + e / c))
+    // (iteratively reweighted least squares for the Cauchy cost).
     for (int i = 0; i < kFitIterations; ++i) {
-      const Tensor H = torch::matmul(jac_t, jac_t.transpose(-1, -2));  // (B, 6, 6)
+      const Tensor sqrt_w = c > 0.0 ? torch::rsqrt(1.0 + frame_errors(r) / c).unsqueeze(-1).expand({B, L, 9}).reshape({B, 9 * L})
+                                    : torch::ones_like(r);
+      const Tensor jac_w = jac_t * sqrt_w.unsqueeze(1), r_w = r * sqrt_w;
+      const Tensor H = torch::matmul(jac_w, jac_w.transpose(-1, -2));  // (B, 6, 6)
       const Tensor H_damped = H + damping.view({B, 1, 1}) * torch::diag_embed(torch::diagonal(H, 0, -2, -1) + 1e-9);
-      const Tensor step = torch::linalg::solve(H_damped, -torch::matmul(jac_t, r.unsqueeze(-1)), /*left=*/true).squeeze(-1);
+      const Tensor step = torch::linalg::solve(H_damped, -torch::matmul(jac_w, r_w.unsqueeze(-1)), /*left=*/true).squeeze(-1);
       const Tensor candidate = theta + step;
       auto [r_new, jac_new] = linearise(candidate);
-      const Tensor cost_new = r_new.pow(2).sum(-1);
+      const Tensor cost_new = window_cost(r_new);
       const Tensor better = cost_new < cost;  // false where NaN
       theta = torch::where(better.unsqueeze(-1), candidate, theta);
       r = torch::where(better.unsqueeze(-1), r_new, r);
@@ -383,7 +398,8 @@ Tensor fit_loss(SequenceModel& model, const Tensor& R_ae, std::int64_t stride) {
   // theta minimises the cost, so the gradient of the fitted cost is that of
   // this expression with theta held (the envelope theorem): it reaches the
   // frames and J, not the fit.
-  return (R_ae - fit_trajectory(theta, q_first, J, J_inv, frame_dt, substeps, L)).pow(2).sum({-2, -1}).mean();
+  const Tensor e = (R_ae - fit_trajectory(theta, q_first, J, J_inv, frame_dt, substeps, L)).pow(2).sum({-2, -1});
+  return c > 0.0 ? (c * torch::log1p(e / c)).mean() : e.mean();
 }
 
 LossTerms compute_losses(SequenceModel& model, const Tensor& all_frames, const LossWeights& weights, bool report_unused) {
@@ -421,7 +437,7 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& all_frames, const L
     // Reported only when used, as rotate: it costs 2 (L-1) rollouts.
     t.consensus = weights.consensus != 0.0 ? consensus_loss(model, R_chunks, S) : unused;
     t.conservation = weights.conservation != 0.0 ? conservation_loss(model, R_ae, S) : unused;
-    t.fit = weights.fit != 0.0 ? fit_loss(model, R_chunks, S) : unused;
+    t.fit = weights.fit != 0.0 ? fit_loss(model, R_chunks, S, weights.fit_robust_scale) : unused;
     t.latent_pi = term(weights.latent_pi, [&] {
       const Tensor J = model.inertia();
       // Pi_ae_i for i = 1 .. L-2 from frames (i, i+1), compared with Pi_dyn_i.

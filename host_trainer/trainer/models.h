@@ -139,6 +139,8 @@ struct LossWeights {
   // (Torque-free attitude paths do not depend on the time unit: Pi -> k Pi,
   // t -> t / k gives the same path, so s dt only keeps Pi in the run's units.)
   std::int64_t frame_stride = 1;
+  // The fit term's robust scale (fit_loss); 0: least squares.
+  double fit_robust_scale = 0.0;
 };
 
 struct LossTerms {
@@ -203,7 +205,12 @@ torch::Tensor consensus_loss(SequenceModel& model, const torch::Tensor& R_ae, st
 torch::Tensor conservation_loss(SequenceModel& model, const torch::Tensor& R_ae, std::int64_t stride = 1);
 // The fit term for R_ae (B, L, 3, 3), L >= 3 (so3).
 constexpr int kFitIterations = 8;  // Levenberg-Marquardt steps
-torch::Tensor fit_loss(SequenceModel& model, const torch::Tensor& R_ae, std::int64_t stride = 1);
+// robust_scale c > 0: each frame costs c log(1 + e / c) instead of
+// e = ||R_ae - R_fit||_F^2 = 4 (1 - cos angle), in the fit and in the loss; a
+// frame's weight is 1 / (1 + e / c): with c = 0.5, a third at 41 deg off, a
+// ninth at 90 deg.
+torch::Tensor fit_loss(SequenceModel& model, const torch::Tensor& R_ae, std::int64_t stride = 1,
+                       double robust_scale = 0.0);
 
 // R_z(phi), (N) -> (N, 3, 3).
 torch::Tensor rotation_about_z(const torch::Tensor& phi);

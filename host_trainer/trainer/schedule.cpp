@@ -68,6 +68,8 @@ Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
     } else if (key == "roll") {
       st.rollout_frames = static_cast<std::int64_t>(v);
       if (st.rollout_frames < 3) throw std::runtime_error("--schedule stage '" + text + "': roll must be >= 3");
+    } else if (key == "fit_scale") {
+      st.fit_robust_scale = v;
     } else if (key == "stride") {
       st.frame_stride = static_cast<std::int64_t>(v);
       if (st.frame_stride < 1 || static_cast<double>(st.frame_stride) != v) {
@@ -77,7 +79,7 @@ Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
       *weight = v;
     } else {
       throw std::runtime_error("--schedule stage '" + text + "': unknown key '" + key +
-                               "' (until, seq, lr, roll, stride, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit)");
+                               "' (until, seq, lr, roll, stride, fit_scale, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit)");
     }
   }
   if (st.seq_len == 0) st.seq_len = max_seq_len;

@@ -15,6 +15,8 @@
 //   stride=S    every term sees frames 0, S, 2S, ... of the window only, S dt
 //               apart (models.h LossWeights::frame_stride; default 1); at
 //               least 3 frames must remain
+//   fit_scale=C the fit term's robust scale (models.h fit_loss; default 0:
+//               least squares)
 //   ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit
 //               loss weights (default 0)
 #pragma once
@@ -35,6 +37,7 @@ struct Stage {
   std::int64_t seq_len = 0;         // 0: the run's --seq-len
   std::int64_t rollout_frames = 0;  // 0: the whole window
   std::int64_t frame_stride = 1;    // 1: every frame
+  double fit_robust_scale = 0.0;    // 0: least squares
   double lr = 0.0;                  // 0: the run's --lr
   StageWeights weights;
 };

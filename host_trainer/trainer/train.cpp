@@ -482,6 +482,7 @@ LossWeights stage_loss_weights(const Stage& st) {
   w.fit = st.weights.fit;
   w.rollout_frames = st.rollout_frames;
   w.frame_stride = st.frame_stride;
+  w.fit_robust_scale = st.fit_robust_scale;
   return w;
 }
 

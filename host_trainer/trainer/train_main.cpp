@@ -59,7 +59,7 @@ int main(int argc, char** argv) {
                  "weight of the fit term: every frame against the torque-free trajectory fitted to its whole "
                  "window (so3 only; default 0)");
   app.add_option("--schedule", o.schedule,
-                 "curriculum: stages 'until=WINDOWS,seq=K,ae=W,dyn=W,latent_r=W,latent_pi=W,spread=W,rotate=W,consensus=W,conservation=W,fit=W,roll=K,stride=S,lr=X;...' "
+                 "curriculum: stages 'until=WINDOWS,seq=K,ae=W,dyn=W,latent_r=W,latent_pi=W,spread=W,rotate=W,consensus=W,conservation=W,fit=W,roll=K,stride=S,fit_scale=C,lr=X;...' "
                  "(docs/training.md); replaces --loss-preset and --w-*");
   app.add_option("--lr-inertia", o.lr_inertia, "Adam learning rate of J (so3); 0: --lr")->capture_default_str();
   app.add_option("--diagnostic", o.diagnostic,

@@ -71,6 +71,8 @@ TEST(Schedule, RefusesMalformedSchedules) {
   EXPECT_EQ(tr::parse_schedule("ae=1", 10)[0].lr, 0.0);  // the run's --lr
   EXPECT_EQ(tr::parse_schedule("ae=1", 10)[0].frame_stride, 1);
   EXPECT_EQ(tr::parse_schedule("stride=4,ae=1", 9)[0].frame_stride, 4);  // frames 0, 4, 8
+  EXPECT_EQ(tr::parse_schedule("fit=1,fit_scale=0.5", 9)[0].fit_robust_scale, 0.5);
+  EXPECT_EQ(tr::parse_schedule("fit=1", 9)[0].fit_robust_scale, 0.0);
   for (const char* bad : {"stride=0,ae=1", "stride=1.5,ae=1", "stride=5,ae=1", "seq=6,stride=3,ae=1"}) {
     EXPECT_THROW(tr::parse_schedule(bad, 9), std::runtime_error) << bad << ": fewer than 3 frames or not whole";
   }
@@ -250,6 +252,31 @@ TEST(Fit, CostsAnEncoderErrorOfAFewDegreesAFewDegreesUnlikeTheTwoFrameRollout) {
     if (p.key().rfind("inertia.", 0) == 0 && p.value().grad().defined()) grad += p.value().grad().abs().sum().item<double>();
   }
   EXPECT_GT(grad, 0.0);
+}
+
+TEST(Fit, ARobustScaleKeepsTheTrajectoryOfTheOtherFramesWhenOneIsFarOff) {
+  torch::manual_seed(3);
+  auto model = tr::make_model(tr::ModelKind::kSo3, 1e-3, 1);
+  const std::int64_t L = 10, far = 5;
+  const torch::Tensor clean = consistent_window(*model, L);
+  torch::Tensor R_ae = clean.clone();
+  R_ae.select(1, far).copy_(tr::rotation_about_z(torch::tensor({2.5f})).matmul(clean.select(1, far)));
+  // The gradient that reaches the frames that are right: least squares bends
+  // the fitted trajectory towards the far frame, so they are pulled too.
+  auto pull_on_the_others = [&](double scale) {
+    const torch::Tensor R = R_ae.clone().requires_grad_(true);
+    tr::fit_loss(*model, R, 1, scale).backward();
+    const torch::Tensor g = R.grad().clone();
+    g.select(1, far).zero_();
+    return g.norm().item<double>();
+  };
+  const double least_squares = pull_on_the_others(0.0), robust = pull_on_the_others(0.5);
+  std::printf("pull on the right frames: least squares %.4f, robust %.4f\n", least_squares, robust);
+  EXPECT_LT(robust, 0.2 * least_squares);
+  // Without a far frame the two agree to first order.
+  const torch::Tensor noisy = clean.matmul(exp_rotation(0.02 * torch::randn({1, L, 3})));
+  const double ls = tr::fit_loss(*model, noisy, 1, 0.0).item<double>(), rb = tr::fit_loss(*model, noisy, 1, 0.5).item<double>();
+  EXPECT_NEAR(rb, ls, 0.05 * ls);
 }
 
 TEST(FrameStride, IsEverySthFrameAtTheTimeStepSdt) {
