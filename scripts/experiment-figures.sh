@@ -84,3 +84,8 @@ scratch=("$(curve E26-stride12 e26-stride12)" "$(curve E27-rotate e27-stride12-r
          "$(curve E28-ae-dyn e28-stride12-ae-dyn)" "$(curve E29-spread10 e29-stride12-spread10)"
          "$(curve E30-spread3 e30-stride12-spread3)")
 attitude_figure attitude-stride12.png "prism: from scratch at frame stride 12" "${scratch[@]}"
+# The basins (E31-E39): supervised starts of 8.5, 22, 37 and 48 degrees at stride 12.
+basin=("$(curve E31-latent-from-37 e31-start37-latent)" "$(curve E32-latent-from-22 e32-start22-latent)"
+       "$(curve E35-fit-from-37 e35-start37-fit)" "$(curve E36-fit-from-8.5 e36-from-ceiling-fit)"
+       "$(curve E37-fit-from-48 e37-start48-fit)" "$(curve E39-robust-fit-from-48 e39-start48-fit-robust)")
+attitude_figure attitude-basin.png "prism: stride 12 from supervised starts, latent terms and fit" "${basin[@]}"

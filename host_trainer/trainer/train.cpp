@@ -281,9 +281,9 @@ void load_model_weights(const std::string& path, torch::nn::Module& model, const
   }
 }
 
-// config.json's "init_from" and "diagnostic" for --init-from: the source's
-// path, model and window count; the source's diagnostic (or its own source's)
-// carries over, since the weights saw the truth.
+// config.json's "init_from" for --init-from: the source's path, diagnostic
+// and data. The source's diagnostic (already inherited, if the source itself
+// started from a diagnostic run) carries over, since the weights saw the truth.
 struct InitSource {
   json record;            // null without --init-from
   std::string diagnostic;  // the source's effective diagnostic, "" if none
