@@ -82,10 +82,6 @@ void summarise(AttitudeAlignment& a) {
   a.max_rad = sorted.back();
 }
 
-}  // namespace
-
-namespace {
-
 // latent_i ~ A truth_i S_i C^T with S_i from `symmetries` (the identity
 // alone: the plain alignment), by alternating steps from 24 starting C:
 // A and C by orthogonal Procrustes, each S_i the one of least Frobenius
