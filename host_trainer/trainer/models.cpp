@@ -331,75 +331,128 @@ Tensor fit_trajectory(const Tensor& theta, const Tensor& q_first, const Tensor& 
   return torch::cat({quat_to_matrix(q0).unsqueeze(1), quat_to_matrix(states.inertial_q_body)}, 1);
 }
 
+// What fit_loss needs to know of a window's trajectories.
+struct FitProblem {
+  Tensor J, J_inv;  // the model's, detached, in double
+  double frame_dt = 0.0;
+  std::int64_t substeps = 0, L = 0;
+  double robust_scale = 0.0;  // c of fit_loss; 0: least squares
+};
+
+// Per frame e = ||R - R_fit||_F^2 from residuals (N, 9 L): (N, L).
+Tensor fit_frame_errors(const Tensor& r, std::int64_t L) { return r.reshape({r.size(0), L, 9}).pow(2).sum(-1); }
+
+// The window's cost: sum e, or with c > 0 the Cauchy cost sum c log(1 + e / c),
+// which counts a frame far off the trajectory (an encoder that confused a
+// face) about log e, not e.
+Tensor fit_window_cost(const Tensor& r, const FitProblem& p) {
+  const Tensor e = fit_frame_errors(r, p.L);
+  return p.robust_scale > 0.0 ? (p.robust_scale * torch::log1p(e / p.robust_scale)).sum(-1) : e.sum(-1);
+}
+
+// kFitIterations Levenberg-Marquardt steps from theta (N, 6) for the targets
+// (N, 9 L) and the trajectories' first attitudes q_first (N, 4), all double,
+// no gradient; a step is kept only where it lowers the cost. With c > 0 each
+// frame's residuals carry the weight sqrt(1 / (1 + e / c)) (iteratively
+// reweighted least squares for the Cauchy cost). Returns (theta, cost (N)).
+std::pair<Tensor, Tensor> fit_levenberg_marquardt(Tensor theta, const Tensor& target, const Tensor& q_first,
+                                                  const FitProblem& p) {
+  const std::int64_t N = target.size(0), L = p.L;
+  constexpr double kEps = 1e-6;  // finite-difference step of theta
+  const Tensor probes = torch::cat({torch::zeros({1, 6}, target.options()), kEps * torch::eye(6, target.options())});
+  const Tensor q_probed = q_first.repeat_interleave(7, 0);
+  // Residuals at theta and at its 6 probes: r (N, 9 L), Jacobian^T (N, 6, 9 L).
+  auto linearise = [&](const Tensor& th) {
+    const Tensor at = (th.unsqueeze(1) + probes).flatten(0, 1);  // (7 N, 6)
+    const Tensor R = fit_trajectory(at, q_probed, p.J, p.J_inv, p.frame_dt, p.substeps, L);
+    const Tensor r = (R.flatten(1).view({N, 7, -1}) - target.unsqueeze(1));
+    return std::make_pair(r.select(1, 0), (r.narrow(1, 1, 6) - r.narrow(1, 0, 1)) / kEps);
+  };
+  auto [r, jac_t] = linearise(theta);
+  Tensor cost = fit_window_cost(r, p), damping = torch::full({N}, 1e-3, target.options());
+  const double c = p.robust_scale;
+  for (int i = 0; i < kFitIterations; ++i) {
+    const Tensor sqrt_w = c > 0.0 ? torch::rsqrt(1.0 + fit_frame_errors(r, L) / c).unsqueeze(-1).expand({N, L, 9}).reshape({N, 9 * L})
+                                  : torch::ones_like(r);
+    const Tensor jac_w = jac_t * sqrt_w.unsqueeze(1), r_w = r * sqrt_w;
+    const Tensor H = torch::matmul(jac_w, jac_w.transpose(-1, -2));  // (N, 6, 6)
+    const Tensor H_damped = H + damping.view({N, 1, 1}) * torch::diag_embed(torch::diagonal(H, 0, -2, -1) + 1e-9);
+    const Tensor step = torch::linalg::solve(H_damped, -torch::matmul(jac_w, r_w.unsqueeze(-1)), /*left=*/true).squeeze(-1);
+    const Tensor candidate = theta + step;
+    auto [r_new, jac_new] = linearise(candidate);
+    const Tensor cost_new = fit_window_cost(r_new, p);
+    const Tensor better = cost_new < cost;  // false where NaN
+    theta = torch::where(better.unsqueeze(-1), candidate, theta);
+    r = torch::where(better.unsqueeze(-1), r_new, r);
+    jac_t = torch::where(better.view({N, 1, 1}), jac_new, jac_t);
+    cost = torch::where(better, cost_new, cost);
+    damping = torch::where(better, damping * 0.3, damping * 10.0);
+  }
+  return {theta, cost};
+}
+
+// The fit's starts for R (B, L, 3, 3), double: (q_first (B, n, 4), theta (B, n, 6)).
+// Start 0 takes frame 0 and the rotation per frame of the chord from frame 0
+// to frame m = max(1, (L-1)/4) (a chord m frames long averages the frames'
+// error down by m). Start j >= 1 trusts frames a_j, a_j + 1 instead, with
+// a_j = round(j (L-2) / (n-1)): their chord's momentum, carried back to frame
+// 0 under J (torque-free motion reversed is torque-free motion with Pi -> -Pi),
+// so that a window whose first frames are wrong still has a start near its
+// trajectory.
+std::pair<Tensor, Tensor> fit_starts(const Tensor& R, const FitProblem& p, std::int64_t n) {
+  const std::int64_t B = R.size(0), L = p.L;
+  const std::int64_t m = std::max<std::int64_t>(1, (L - 1) / 4);
+  std::vector<Tensor> q_first{shepperd_quaternion(R.select(1, 0))};
+  std::vector<Tensor> w_first{so3_log(torch::matmul(R.select(1, 0).transpose(-1, -2), R.select(1, m))) / static_cast<double>(m)};
+  for (std::int64_t j = 1; j < n; ++j) {
+    const std::int64_t a = std::max<std::int64_t>(
+        1, static_cast<std::int64_t>(std::lround(static_cast<double>(j * (L - 2)) / static_cast<double>(n - 1))));
+    const Tensor Ra = R.select(1, a);
+    const Tensor w_a = so3_log(torch::matmul(Ra.transpose(-1, -2), R.select(1, a + 1)));
+    const Tensor pi_a = momentum_from_angular_velocity(w_a / p.frame_dt, p.J);
+    const RigidBodyTensors back = rollout({shepperd_quaternion(Ra), -pi_a}, p.J_inv, p.frame_dt, p.substeps, a);
+    q_first.push_back(back.inertial_q_body.select(1, a - 1));
+    w_first.push_back(-angular_velocity_from_momentum(back.pi_body.select(1, a - 1), p.J_inv) * p.frame_dt);
+  }
+  const Tensor w = torch::stack(w_first, 1);  // (B, n, 3)
+  return {torch::stack(q_first, 1), torch::cat({torch::zeros({B, n, 3}, w.options()), w}, -1)};
+}
+
 }  // namespace
 
-Tensor fit_loss(SequenceModel& model, const Tensor& R_ae, std::int64_t stride, double robust_scale) {
+Tensor fit_loss(SequenceModel& model, const Tensor& R_ae, std::int64_t stride, double robust_scale,
+                std::int64_t starts, bool per_motion) {
   TORCH_CHECK(robust_scale >= 0.0, "fit_loss: robust_scale must be >= 0");
+  TORCH_CHECK(starts >= 1, "fit_loss: starts must be >= 1");
   const std::int64_t B = R_ae.size(0), L = R_ae.size(1);
-  const double c = robust_scale;
-  // Per frame e = ||R_ae - R_fit||_F^2; the window's cost is sum e, or with
-  // c > 0 the Cauchy cost sum c log(1 + e / c), which counts a frame far off
-  // the trajectory (an encoder that confused a face) about log e, not e.
-  auto frame_errors = [&](const Tensor& r) { return r.reshape({B, L, 9}).pow(2).sum(-1); };  // (B, L)
-  auto window_cost = [&](const Tensor& r) {
-    const Tensor e = frame_errors(r);
-    return c > 0.0 ? (c * torch::log1p(e / c)).sum(-1) : e.sum(-1);
-  };
-  const double frame_dt = model.dt() * static_cast<double>(stride);
-  const std::int64_t substeps = model.substeps() * stride;
   const Tensor J = model.inertia();
   const Tensor J_inv = torch::inverse(J);
-  const Tensor q_first = shepperd_quaternion(R_ae.detach().select(1, 0));
-  Tensor theta;  // (B, 6), fitted without gradient, in double
+  const double frame_dt = model.dt() * static_cast<double>(stride);
+  const std::int64_t substeps = model.substeps() * stride;
+  Tensor theta, q_first;  // (B, 6), (B, 4): the best start's fit, without gradient
   {
     torch::NoGradGuard no_grad;
     const auto f64 = torch::kFloat64;
-    const Tensor target = R_ae.detach().to(f64).flatten(1);  // (B, 9 L)
-    const Tensor Jd = J.detach().to(f64), Jd_inv = J_inv.detach().to(f64), qd = q_first.to(f64);
-    constexpr double kEps = 1e-6;  // finite-difference step of theta
-    const Tensor probes = torch::cat({torch::zeros({1, 6}, target.options()), kEps * torch::eye(6, target.options())});
-    // Residuals at theta and at its 6 probes: r (B, 9 L), Jacobian^T (B, 6, 9 L).
-    auto linearise = [&](const Tensor& th) {
-      const Tensor at = (th.unsqueeze(1) + probes).flatten(0, 1);                      // (7 B, 6)
-      const Tensor R = fit_trajectory(at, qd.repeat_interleave(7, 0), Jd, Jd_inv, frame_dt, substeps, L);
-      const Tensor r = (R.flatten(1).view({B, 7, -1}) - target.unsqueeze(1));
-      return std::make_pair(r.select(1, 0), (r.narrow(1, 1, 6) - r.narrow(1, 0, 1)) / kEps);
-    };
-    // Start: no turn, the rotation per frame from frames 0 and m (a chord
-    // m frames long averages the frames' error down by m).
-    const std::int64_t m = std::max<std::int64_t>(1, (L - 1) / 4);
-    const Tensor R0 = R_ae.detach().to(f64).select(1, 0), Rm = R_ae.detach().to(f64).select(1, m);
-    theta = torch::cat({torch::zeros({B, 3}, target.options()),
-                        so3_log(torch::matmul(R0.transpose(-1, -2), Rm)) / static_cast<double>(m)}, -1);
-    auto [r, jac_t] = linearise(theta);
-    Tensor cost = window_cost(r), damping = torch::full({B}, 1e-3, target.options());
-    // Levenberg-Marquardt: a step is kept only where it lowers the cost. With
-    // c > 0 each frame's residuals carry the weight sqrt(1 / (1 + e / c))
-    // (iteratively reweighted least squares for the Cauchy cost).
-    for (int i = 0; i < kFitIterations; ++i) {
-      const Tensor sqrt_w = c > 0.0 ? torch::rsqrt(1.0 + frame_errors(r) / c).unsqueeze(-1).expand({B, L, 9}).reshape({B, 9 * L})
-                                    : torch::ones_like(r);
-      const Tensor jac_w = jac_t * sqrt_w.unsqueeze(1), r_w = r * sqrt_w;
-      const Tensor H = torch::matmul(jac_w, jac_w.transpose(-1, -2));  // (B, 6, 6)
-      const Tensor H_damped = H + damping.view({B, 1, 1}) * torch::diag_embed(torch::diagonal(H, 0, -2, -1) + 1e-9);
-      const Tensor step = torch::linalg::solve(H_damped, -torch::matmul(jac_w, r_w.unsqueeze(-1)), /*left=*/true).squeeze(-1);
-      const Tensor candidate = theta + step;
-      auto [r_new, jac_new] = linearise(candidate);
-      const Tensor cost_new = window_cost(r_new);
-      const Tensor better = cost_new < cost;  // false where NaN
-      theta = torch::where(better.unsqueeze(-1), candidate, theta);
-      r = torch::where(better.unsqueeze(-1), r_new, r);
-      jac_t = torch::where(better.view({B, 1, 1}), jac_new, jac_t);
-      cost = torch::where(better, cost_new, cost);
-      damping = torch::where(better, damping * 0.3, damping * 10.0);
-    }
-    theta = theta.to(R_ae.dtype());
+    const FitProblem p{J.detach().to(f64), J_inv.detach().to(f64), frame_dt, substeps, L, robust_scale};
+    const Tensor R = R_ae.detach().to(f64);
+    const auto [q_starts, theta_starts] = fit_starts(R, p, starts);  // (B, n, 4), (B, n, 6)
+    const Tensor target = R.flatten(1).repeat_interleave(starts, 0);  // (B n, 9 L)
+    const auto [fitted, cost] = fit_levenberg_marquardt(theta_starts.flatten(0, 1), target, q_starts.flatten(0, 1), p);
+    const Tensor best = cost.view({B, starts}).argmin(1).view({B, 1, 1});
+    theta = fitted.view({B, starts, 6}).gather(1, best.expand({B, 1, 6})).squeeze(1).to(R_ae.dtype());
+    q_first = q_starts.gather(1, best.expand({B, 1, 4})).squeeze(1).to(R_ae.dtype());
   }
   // theta minimises the cost, so the gradient of the fitted cost is that of
   // this expression with theta held (the envelope theorem): it reaches the
   // frames and J, not the fit.
   const Tensor e = (R_ae - fit_trajectory(theta, q_first, J, J_inv, frame_dt, substeps, L)).pow(2).sum({-2, -1});
-  return c > 0.0 ? (c * torch::log1p(e / c)).mean() : e.mean();
+  const Tensor cost = robust_scale > 0.0 ? robust_scale * torch::log1p(e / robust_scale) : e;  // (B, L)
+  if (!per_motion) return cost.mean();
+  // Per unit of the window's own motion: shrinking the latent's motion
+  // shrinks the residuals too, and here it no longer pays.
+  const Tensor motion = (R_ae.narrow(1, 1, L - 1) - R_ae.narrow(1, 0, L - 1)).pow(2).sum({-2, -1}).mean(-1);  // (B)
+  constexpr double kTiny = 1e-6;  // a window at rest
+  return (cost.mean(-1) / (motion + kTiny)).mean();
 }
 
 LossTerms compute_losses(SequenceModel& model, const Tensor& all_frames, const LossWeights& weights, bool report_unused) {
@@ -437,7 +490,7 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& all_frames, const L
     // Reported only when used, as rotate: it costs 2 (L-1) rollouts.
     t.consensus = weights.consensus != 0.0 ? consensus_loss(model, R_chunks, S) : unused;
     t.conservation = weights.conservation != 0.0 ? conservation_loss(model, R_ae, S) : unused;
-    t.fit = weights.fit != 0.0 ? fit_loss(model, R_chunks, S, weights.fit_robust_scale) : unused;
+    t.fit = weights.fit != 0.0 ? fit_loss(model, R_chunks, S, weights.fit_robust_scale, weights.fit_starts, weights.fit_per_motion) : unused;
     t.latent_pi = term(weights.latent_pi, [&] {
       const Tensor J = model.inertia();
       // Pi_ae_i for i = 1 .. L-2 from frames (i, i+1), compared with Pi_dyn_i.

@@ -141,6 +141,10 @@ struct LossWeights {
   std::int64_t frame_stride = 1;
   // The fit term's robust scale (fit_loss); 0: least squares.
   double fit_robust_scale = 0.0;
+  // The fit term's starts per window (fit_loss); 1: the chord from frame 0.
+  std::int64_t fit_starts = 1;
+  // The fit term per unit of each window's motion (fit_loss per_motion).
+  bool fit_per_motion = false;
 };
 
 struct LossTerms {
@@ -186,7 +190,9 @@ struct LossTerms {
 //             detached R_ae by kFitIterations Levenberg-Marquardt steps
 //             (finite-difference Jacobian, in double) from R_ae_0 and the
 //             rotation per frame of the chord from frame 0 to frame
-//             max(1, (L-1)/4) (so3 only). Unlike latent_r, an encoder error of a few
+//             max(1, (L-1)/4) (so3 only); with fit_starts = n > 1 also from
+//             n-1 other pairs of adjacent frames, the lowest cost kept (see
+//             fit_loss). Unlike latent_r, an encoder error of a few
 //             degrees costs a few degrees, not the error of a momentum taken
 //             from two frames and carried over the window.
 // Terms with weight 0 are computed without gradient (reported only).
@@ -209,8 +215,16 @@ constexpr int kFitIterations = 8;  // Levenberg-Marquardt steps
 // e = ||R_ae - R_fit||_F^2 = 4 (1 - cos angle), in the fit and in the loss; a
 // frame's weight is 1 / (1 + e / c): with c = 0.5, a third at 41 deg off, a
 // ninth at 90 deg.
+// starts n >= 1: the fit runs from n starts per window and keeps the one of
+// lowest cost. Start 0 is frame 0 with the chord from frame 0 to frame
+// max(1, (L-1)/4); start j >= 1 is the momentum of frames a_j, a_j + 1,
+// a_j = round(j (L-2) / (n-1)), carried back to frame 0 under J, so a window
+// whose first frames are wrong still has a start near its trajectory.
+// per_motion: each window's mean cost divided by its mean squared step
+// ||R_ae_i+1 - R_ae_i||_F^2 (gradient through both), so a latent that moves
+// less than the body does not fit better for it.
 torch::Tensor fit_loss(SequenceModel& model, const torch::Tensor& R_ae, std::int64_t stride = 1,
-                       double robust_scale = 0.0);
+                       double robust_scale = 0.0, std::int64_t starts = 1, bool per_motion = false);
 
 // R_z(phi), (N) -> (N, 3, 3).
 torch::Tensor rotation_about_z(const torch::Tensor& phi);

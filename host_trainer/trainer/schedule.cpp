@@ -70,6 +70,15 @@ Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
       if (st.rollout_frames < 3) throw std::runtime_error("--schedule stage '" + text + "': roll must be >= 3");
     } else if (key == "fit_scale") {
       st.fit_robust_scale = v;
+      if (!(v >= 0.0)) throw std::runtime_error("--schedule stage '" + text + "': fit_scale must be >= 0");
+    } else if (key == "fit_norm") {
+      if (v != 0.0 && v != 1.0) throw std::runtime_error("--schedule stage '" + text + "': fit_norm must be 0 or 1");
+      st.fit_per_motion = v == 1.0;
+    } else if (key == "fit_starts") {
+      st.fit_starts = static_cast<std::int64_t>(v);
+      if (st.fit_starts < 1 || st.fit_starts > 16 || static_cast<double>(st.fit_starts) != v) {
+        throw std::runtime_error("--schedule stage '" + text + "': fit_starts must be a whole number in [1, 16]");
+      }
     } else if (key == "stride") {
       st.frame_stride = static_cast<std::int64_t>(v);
       if (st.frame_stride < 1 || static_cast<double>(st.frame_stride) != v) {
@@ -79,7 +88,7 @@ Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
       *weight = v;
     } else {
       throw std::runtime_error("--schedule stage '" + text + "': unknown key '" + key +
-                               "' (until, seq, lr, roll, stride, fit_scale, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit)");
+                               "' (until, seq, lr, roll, stride, fit_scale, fit_starts, fit_norm, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit)");
     }
   }
   if (st.seq_len == 0) st.seq_len = max_seq_len;

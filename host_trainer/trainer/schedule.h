@@ -17,6 +17,10 @@
 //               least 3 frames must remain
 //   fit_scale=C the fit term's robust scale (models.h fit_loss; default 0:
 //               least squares)
+//   fit_starts=N the fit's starts per window, 1 <= N <= 16 (models.h
+//               fit_loss; default 1)
+//   fit_norm=1  the fit term per unit of each window's motion (models.h
+//               fit_loss per_motion; default 0)
 //   ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit
 //               loss weights (default 0)
 #pragma once
@@ -38,6 +42,8 @@ struct Stage {
   std::int64_t rollout_frames = 0;  // 0: the whole window
   std::int64_t frame_stride = 1;    // 1: every frame
   double fit_robust_scale = 0.0;    // 0: least squares
+  std::int64_t fit_starts = 1;      // the fit's starts per window
+  bool fit_per_motion = false;      // the fit term per unit of motion
   double lr = 0.0;                  // 0: the run's --lr
   StageWeights weights;
 };

@@ -483,6 +483,8 @@ LossWeights stage_loss_weights(const Stage& st) {
   w.rollout_frames = st.rollout_frames;
   w.frame_stride = st.frame_stride;
   w.fit_robust_scale = st.fit_robust_scale;
+  w.fit_starts = st.fit_starts;
+  w.fit_per_motion = st.fit_per_motion;
   return w;
 }
 

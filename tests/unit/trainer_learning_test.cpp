@@ -23,6 +23,7 @@
 #include "models.h"
 #include "npy.h"
 #include "schedule.h"
+#include "so3_torch.h"
 #include "train.h"
 #include "trainer_run_fixture.h"
 #include "trainer_test_data.h"
@@ -59,7 +60,8 @@ TEST(Schedule, RefusesMalformedSchedules) {
                           "until=5,ae=1;ae=-1", "until=5,ae=x;ae=1", "seq=2,ae=1", "seq=11,ae=1", "dyn=0", "ae"}) {
     EXPECT_THROW(tr::parse_schedule(bad, 10), std::runtime_error) << bad;
   }
-  for (const char* bad : {"roll=2,ae=1", "lr=0,ae=1", "lr=-1e-3,ae=1", "conservation=0"}) {
+  for (const char* bad : {"roll=2,ae=1", "lr=0,ae=1", "lr=-1e-3,ae=1", "conservation=0", "fit=1,fit_scale=-1",
+                          "fit=1,fit_starts=0", "fit=1,fit_starts=2.5", "fit=1,fit_starts=17", "fit=1,fit_norm=2"}) {
     EXPECT_THROW(tr::parse_schedule(bad, 10), std::runtime_error) << bad;
   }
   const auto fields = tr::parse_schedule("lr=2e-4,roll=5,consensus=1,conservation=0.5,fit=2", 10);
@@ -73,6 +75,10 @@ TEST(Schedule, RefusesMalformedSchedules) {
   EXPECT_EQ(tr::parse_schedule("stride=4,ae=1", 9)[0].frame_stride, 4);  // frames 0, 4, 8
   EXPECT_EQ(tr::parse_schedule("fit=1,fit_scale=0.5", 9)[0].fit_robust_scale, 0.5);
   EXPECT_EQ(tr::parse_schedule("fit=1", 9)[0].fit_robust_scale, 0.0);
+  EXPECT_EQ(tr::parse_schedule("fit=1", 9)[0].fit_starts, 1);
+  EXPECT_EQ(tr::parse_schedule("fit=1,fit_starts=4", 9)[0].fit_starts, 4);
+  EXPECT_FALSE(tr::parse_schedule("fit=1", 9)[0].fit_per_motion);
+  EXPECT_TRUE(tr::parse_schedule("fit=1,fit_norm=1", 9)[0].fit_per_motion);
   for (const char* bad : {"stride=0,ae=1", "stride=1.5,ae=1", "stride=5,ae=1", "seq=6,stride=3,ae=1"}) {
     EXPECT_THROW(tr::parse_schedule(bad, 9), std::runtime_error) << bad << ": fewer than 3 frames or not whole";
   }
@@ -159,13 +165,14 @@ torch::Tensor exp_rotation(const torch::Tensor& w) {
 
 // A window that the model's own dynamics generate: frames 0, 1 given, 2 .. L-1
 // rolled out from them (consistent up to the two-frame estimate of Omega).
-torch::Tensor consistent_window(tr::SequenceModel& model, std::int64_t L) {
+// Frames `stride` dt apart (about 6 stride degrees per frame).
+torch::Tensor consistent_window(tr::SequenceModel& model, std::int64_t L, std::int64_t stride = 1) {
   torch::manual_seed(11);
   const torch::Tensor Q = std::get<0>(torch::linalg::qr(torch::randn({3, 3})));
   const torch::Tensor R0 = (Q * torch::det(Q)).unsqueeze(0);
-  const torch::Tensor omega_body = torch::tensor({{40.0f, -90.0f, 60.0f}});  // rad/s, about 6 deg per frame
-  const torch::Tensor R1 = R0.matmul(exp_rotation(omega_body * model.dt()));
-  const torch::Tensor rest = model.predict(R0, R1, L - 1).inertial_R_body;  // frames 1 .. L-1
+  const torch::Tensor omega_body = torch::tensor({{40.0f, -90.0f, 60.0f}});  // rad/s, about 6 deg per dt
+  const torch::Tensor R1 = R0.matmul(exp_rotation(omega_body * (model.dt() * static_cast<double>(stride))));
+  const torch::Tensor rest = model.predict(R0, R1, L - 1, stride).inertial_R_body;  // frames 1 .. L-1
   return torch::cat({R0.unsqueeze(1), rest}, 1).detach();                   // (1, L, 3, 3)
 }
 
@@ -277,6 +284,59 @@ TEST(Fit, ARobustScaleKeepsTheTrajectoryOfTheOtherFramesWhenOneIsFarOff) {
   const torch::Tensor noisy = clean.matmul(exp_rotation(0.02 * torch::randn({1, L, 3})));
   const double ls = tr::fit_loss(*model, noisy, 1, 0.0).item<double>(), rb = tr::fit_loss(*model, noisy, 1, 0.5).item<double>();
   EXPECT_NEAR(rb, ls, 0.05 * ls);
+}
+
+TEST(Fit, MoreStartsFindTheTrajectoryWhenTheFirstFramesAreWrong) {
+  // Frames 8 dt apart (about 48 degrees), as the fit sees them at a stride.
+  torch::manual_seed(3);
+  auto model = tr::make_model(tr::ModelKind::kSo3, 1e-3, 1);
+  const std::int64_t L = 9, S = 8;
+  const torch::Tensor clean = consistent_window(*model, L, S);
+  // Frames 0 .. 2 (those the first start trusts) in another chart.
+  torch::Tensor R_ae = clean.clone();
+  R_ae.narrow(1, 0, 3).copy_(tr::rotation_about_z(torch::tensor({2.5f})).matmul(clean.narrow(1, 0, 3)));
+  const double c = 0.5;
+  // What the true trajectory costs: the three far frames, the others nothing.
+  const double far_cost = 3.0 * c * std::log1p(4.0 * (1.0 - std::cos(2.5)) / c) / static_cast<double>(L);
+  auto fit_and_pull = [&](std::int64_t starts) {  // the cost, and the gradient on the right frames
+    const torch::Tensor R = R_ae.clone().requires_grad_(true);
+    const torch::Tensor cost = tr::fit_loss(*model, R, S, c, starts);
+    cost.backward();
+    return std::make_pair(cost.item<double>(), R.grad().narrow(1, 3, L - 3).norm().item<double>());
+  };
+  const auto [one, one_pull] = fit_and_pull(1);
+  const auto [four, four_pull] = fit_and_pull(4);
+  std::printf("robust fit cost: 1 start %.4f (pull %.4f), 4 starts %.4f (pull %.4f), true trajectory %.4f\n", one,
+              one_pull, four, four_pull, far_cost);
+  EXPECT_NEAR(four, far_cost, 0.05 * far_cost);  // the best start is the truth's
+  EXPECT_GT(one, 1.2 * far_cost);
+  EXPECT_LT(four_pull, 0.3 * one_pull);
+  // On a clean window every start agrees with the first.
+  EXPECT_LT(tr::fit_loss(*model, clean, S, 0.0, 4).item<double>(), 1e-3);
+  EXPECT_THROW(tr::fit_loss(*model, clean, S, 0.0, 0), c10::Error);
+}
+
+TEST(Fit, PerUnitOfMotionALatentThatMovesLessDoesNotFitBetter) {
+  torch::manual_seed(3);
+  auto model = tr::make_model(tr::ModelKind::kSo3, 1e-3, 1);
+  const std::int64_t L = 9, S = 8;
+  // The same motion seen S dt apart, and at half the rate (S/2 dt apart: a
+  // torque-free path too, Pi halved), each with the same encoder noise.
+  torch::manual_seed(22);
+  const torch::Tensor noise = exp_rotation(0.1 * torch::randn({1, L, 3}));
+  const torch::Tensor fast = consistent_window(*model, L, S).matmul(noise);
+  const torch::Tensor slow = consistent_window(*model, L, S / 2).matmul(noise);
+  auto cost = [&](const torch::Tensor& R, bool per_motion) { return tr::fit_loss(*model, R, S, 0.0, 1, per_motion).item<double>(); };
+  std::printf("fit cost: plain %.4f fast, %.4f slow; per unit of motion %.4f fast, %.4f slow\n", cost(fast, false),
+              cost(slow, false), cost(fast, true), cost(slow, true));
+  EXPECT_NEAR(cost(slow, false), cost(fast, false), 0.5 * cost(fast, false));  // the plain fit does not mind
+  EXPECT_GT(cost(slow, true), 2.5 * cost(fast, true));                          // per unit of motion it does
+  // A window at rest costs nothing, and its gradient is finite.
+  const torch::Tensor rest = fast.narrow(1, 0, 1).expand({1, L, 3, 3}).clone().requires_grad_(true);
+  const torch::Tensor at_rest = tr::fit_loss(*model, rest, S, 0.0, 1, true);
+  at_rest.backward();
+  EXPECT_LT(at_rest.item<double>(), 1e-6);
+  EXPECT_TRUE(torch::isfinite(rest.grad()).all().item<bool>());
 }
 
 TEST(FrameStride, IsEverySthFrameAtTheTimeStepSdt) {
