@@ -4,10 +4,16 @@ project(rbd VERSION 0.1.0 LANGUAGES CXX)
 # ---------------------------------------------------------------------------
 # Options. The flight runtime needs nothing but a C++17 compiler; every other
 # part can be switched off so that `-DRBD_BUILD_HOST_TOOLS=OFF
-# -DRBD_BUILD_TESTS=OFF -DRBD_WITH_TORCH=OFF` builds the runtime alone.
+# -DRBD_BUILD_TESTS=OFF -DRBD_WITH_TORCH=OFF` builds the runtime alone. Taken
+# into another project (add_subdirectory, FetchContent: docs/porting.md), the
+# runtime alone is the default.
 # ---------------------------------------------------------------------------
-option(RBD_BUILD_TESTS "Build the unit tests (GoogleTest, Eigen reference)" ON)
-option(RBD_BUILD_HOST_TOOLS "Build the host command-line tools (CLI11)" ON)
+set(RBD_TOP_LEVEL OFF)
+if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(RBD_TOP_LEVEL ON)
+endif()
+option(RBD_BUILD_TESTS "Build the unit tests (GoogleTest, Eigen reference)" ${RBD_TOP_LEVEL})
+option(RBD_BUILD_HOST_TOOLS "Build the host command-line tools (CLI11)" ${RBD_TOP_LEVEL})
 option(RBD_WITH_TORCH "Build the LibTorch parts (trainer, exporter, benchmarks)" OFF)
 option(RBD_FUZZ "Build the libFuzzer harnesses of the runtime (clang; tests/fuzz/README.md)" OFF)
 option(RBD_SANITIZE "Build everything with AddressSanitizer + UndefinedBehaviorSanitizer (docs/safety.md)" OFF)
@@ -18,7 +24,12 @@ set(RBD_BARE_METAL OFF)
 if(CMAKE_SYSTEM_NAME STREQUAL "Generic")
   set(RBD_BARE_METAL ON)
 endif()
-option(RBD_BUILD_FIRMWARE "Build the bare-metal firmware examples (bare-metal toolchains only)" ${RBD_BARE_METAL})
+set(rbd_firmware_default OFF)
+if(RBD_BARE_METAL AND RBD_TOP_LEVEL)
+  set(rbd_firmware_default ON)
+endif()
+option(RBD_BUILD_FIRMWARE "Build the bare-metal firmware examples (bare-metal toolchains only)" ${rbd_firmware_default})
+option(RBD_BUILD_EXAMPLES "Build the embedded-Linux flight loop (firmware_examples/linux_flight)" ${RBD_TOP_LEVEL})
 if(CMAKE_CROSSCOMPILING AND (RBD_BUILD_HOST_TOOLS OR RBD_WITH_TORCH))
   message(FATAL_ERROR "rbd: a cross build holds the runtime and its tests only: "
                       "set RBD_BUILD_HOST_TOOLS=OFF and RBD_WITH_TORCH=OFF (the cross presets do)")
@@ -53,7 +64,7 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 
-list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
+list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
 include(RbdFlightFlags)
 
 add_subdirectory(runtime)
@@ -94,7 +105,13 @@ endif()
 
 if(RBD_BUILD_FIRMWARE)
   add_subdirectory(firmware_examples/cortex_m_qemu)
-elseif(CMAKE_SYSTEM_NAME STREQUAL "Linux")
+elseif(CMAKE_SYSTEM_NAME STREQUAL "Linux" AND RBD_BUILD_EXAMPLES)
   # The embedded-Linux loop: host builds and the Linux cross targets.
   add_subdirectory(firmware_examples/linux_flight)
+endif()
+
+# `cpack` in a build directory: a .deb of the runtime component alone, for
+# the build's architecture (docs/porting.md). Not for bare metal.
+if(RBD_TOP_LEVEL AND NOT RBD_BARE_METAL)
+  include(RbdPackage)
 endif()

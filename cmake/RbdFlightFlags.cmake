@@ -8,8 +8,17 @@
 #   - sqrt as one IEEE-754 instruction     (-fno-math-errno: no libm call for errno).
 # Flight rules: no exceptions, no RTTI, warnings are errors.
 
+# What code calling the runtime must be compiled with too, since the
+# runtime's headers hold inline float code (rbd/linalg.h): the
+# runtime target carries these as usage requirements (INTERFACE options of
+# rbd::runtime, in the build tree, the installed package and rbd.pc).
+set(RBD_DETERMINISM_OPTIONS -ffp-contract=off)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(i[3-6]86|x86)$")
+  list(APPEND RBD_DETERMINISM_OPTIONS -msse2 -mfpmath=sse)
+endif()
+
 set(RBD_FLIGHT_COMPILE_OPTIONS
-  -ffp-contract=off
+  ${RBD_DETERMINISM_OPTIONS}
   -fno-fast-math
   -fno-math-errno
   -fno-exceptions
@@ -18,10 +27,6 @@ set(RBD_FLIGHT_COMPILE_OPTIONS
   -Wdouble-promotion -Wcast-align -Wold-style-cast
   -Werror
 )
-
-if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(i[3-6]86|x86)$")
-  list(APPEND RBD_FLIGHT_COMPILE_OPTIONS -msse2 -mfpmath=sse)
-endif()
 
 # Options for code that is not flight code but computes in the same float
 # arithmetic as the runtime (tests comparing bits, host tools): the same

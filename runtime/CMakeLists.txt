@@ -27,12 +27,22 @@ add_library(rbd_runtime STATIC
   src/kernels/x86_avx512.cpp
 )
 add_library(rbd::runtime ALIAS rbd_runtime)
-target_include_directories(rbd_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+include(GNUInstallDirs)
+target_include_directories(rbd_runtime PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_include_directories(rbd_runtime SYSTEM PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/schema ${RBD_FLATBUFFERS_COPY})
 target_compile_features(rbd_runtime PUBLIC cxx_std_17)
 target_compile_options(rbd_runtime PRIVATE ${RBD_FLIGHT_COMPILE_OPTIONS})
+# Code that calls the runtime computes with its inline float functions
+# (rbd/linalg.h): it gets the determinism flags too (cmake/RbdFlightFlags.cmake).
+target_compile_options(rbd_runtime INTERFACE ${RBD_DETERMINISM_OPTIONS})
+set_target_properties(rbd_runtime PROPERTIES EXPORT_NAME runtime)
 
 # Host tools (exporter, inspect) read and write the same schema.
 add_library(rbd_schema INTERFACE)
 add_library(rbd::schema ALIAS rbd_schema)
 target_include_directories(rbd_schema SYSTEM INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/schema ${RBD_FLATBUFFERS_COPY})
+
+# The installed package: headers, library, schema, CMake package, rbd.pc
+# (docs/porting.md); the bare-metal and cross builds install the same.
+include(RbdInstall)

@@ -207,3 +207,35 @@ if(RBD_BUILD_HOST_TOOLS)
             -P ${CMAKE_CURRENT_SOURCE_DIR}/model/check_doc_example.cmake)
   set_tests_properties(runtime_doc_example runtime_doc_shows_the_example PROPERTIES LABELS unit)
 endif()
+
+# The runtime as a package (docs/porting.md): the consumer project outside
+# the tree (examples/consumer) takes this build's runtime as an installed
+# package, through add_subdirectory, and from this build's .deb (unpacked into
+# a scratch root; also built with rbd.pc alone), and must reproduce the
+# shipped prism model's golden dump bit for bit. On the host build with the
+# tools (host-release) and on aarch64 under qemu-user.
+if(CMAKE_SYSTEM_NAME STREQUAL "Linux" AND NOT RBD_SANITIZE AND
+   ((NOT CMAKE_CROSSCOMPILING AND RBD_BUILD_HOST_TOOLS) OR CMAKE_SYSTEM_PROCESSOR STREQUAL "aarch64"))
+  set(rbd_consumer_modes package deb)
+  if(NOT CMAKE_CROSSCOMPILING)
+    list(APPEND rbd_consumer_modes subdirectory)
+  endif()
+  set(rbd_consumer_toolchain "")
+  if(CMAKE_TOOLCHAIN_FILE)
+    set(rbd_consumer_toolchain ${CMAKE_TOOLCHAIN_FILE})
+  endif()
+  foreach(mode IN LISTS rbd_consumer_modes)
+    set(name consumer_${mode}_${CMAKE_SYSTEM_PROCESSOR})
+    add_test(NAME ${name}
+      COMMAND ${CMAKE_COMMAND} -DRBD_BUILD=${PROJECT_BINARY_DIR} -DCONSUMER=${PROJECT_SOURCE_DIR}/examples/consumer
+              -DWORK=${CMAKE_CURRENT_BINARY_DIR}/${name} -DMODE=${mode} -DRBD_SOURCE=${PROJECT_SOURCE_DIR}
+              -DGENERATOR=${CMAKE_GENERATOR} -DTOOLCHAIN=${rbd_consumer_toolchain} "-DEMULATOR=${rbd_emulator}"
+              -DCXX=${CMAKE_CXX_COMPILER}
+              -DMODEL=${PROJECT_SOURCE_DIR}/models/prism.int8.rbdm
+              -DFRAME0=${CMAKE_CURRENT_SOURCE_DIR}/golden/frames/prism_frame0.rgb
+              -DFRAME1=${CMAKE_CURRENT_SOURCE_DIR}/golden/frames/prism_frame1.rgb -DSTATES=100
+              -DEXPECTED=${CMAKE_CURRENT_SOURCE_DIR}/golden/expected/prism.int8.dump
+              -P ${CMAKE_CURRENT_SOURCE_DIR}/package/consumer_test.cmake)
+    set_tests_properties(${name} PROPERTIES LABELS "unit;package")
+  endforeach()
+endif()

@@ -13,7 +13,7 @@
 #include "frame_io.h"
 #include "model_file.h"
 #include "npy.h"
-#include "prediction_dump.h"
+#include "rbd/prediction_dump.h"
 #include "rbd/predictor.h"
 #include "rbd/so3.h"
 

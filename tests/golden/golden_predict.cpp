@@ -1,5 +1,5 @@
 // golden_predict MODEL FRAME0.rgb FRAME1.rgb STATES [--fnv]
-// Prints the exact-hex prediction dump (tools/prediction_dump.h, the format
+// Prints the exact-hex prediction dump (rbd/prediction_dump.h, the format
 // of `rbd-predict --dump`) using only the flight runtime, so that every
 // build of the bit-exactness matrix and every cross target can compare it
 // with the committed golden files in tests/golden/expected/.
@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "prediction_dump.h"
+#include "rbd/prediction_dump.h"
 #include "rbd/model.h"
 #include "rbd/predictor.h"
 

@@ -1,6 +1,6 @@
 #include "app/model_check.h"
 
-#include "prediction_dump.h"
+#include "rbd/prediction_dump.h"
 #include "rbd/model.h"
 #include "rbd/predictor.h"
 

@@ -2,7 +2,7 @@
 // and frames (linked in as constant data) go through the flight predictor —
 // load and verify, estimate the state from two frames, roll out 30 states,
 // decode 30 images — and the FNV-1a 64 hash of the exact-hex dump
-// (tools/prediction_dump.h, the format of `rbd-predict --dump`) is compared
+// (rbd/prediction_dump.h, the format of `rbd-predict --dump`) is compared
 // with the value the host computed from the same model.
 #pragma once
 

@@ -10,6 +10,14 @@
 // the compiler.
 #pragma once
 
+// Code that includes this header computes with its inline functions, so it
+// must keep IEEE-754 semantics too. rbd::runtime carries -ffp-contract=off as
+// a usage requirement (docs/porting.md); fast-math cannot be undone per
+// function, so it is refused here.
+#if defined(__FAST_MATH__)
+#error "rbd: the runtime's float results are bit-exact only without -ffast-math (docs/porting.md)"
+#endif
+
 namespace rbd {
 
 struct Vec3 {
