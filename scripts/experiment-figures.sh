@@ -89,3 +89,9 @@ basin=("$(curve E31-latent-from-37 e31-start37-latent)" "$(curve E32-latent-from
        "$(curve E35-fit-from-37 e35-start37-fit)" "$(curve E36-fit-from-8.5 e36-from-ceiling-fit)"
        "$(curve E37-fit-from-48 e37-start48-fit)" "$(curve E39-robust-fit-from-48 e39-start48-fit-robust)")
 attitude_figure attitude-basin.png "prism: stride 12 from supervised starts, latent terms and fit" "${basin[@]}"
+# The fourth round (E41-E47; E48 is in the table only): the fit at stride 12 by learning rate and start.
+lr=("$(curve E41a-starts-lr1e-3-from-47 e41a-start47-fit-starts)" "$(curve E41b-starts-norm-lr1e-3-from-47 e41b-start47-fit-starts-norm)"
+    "$(curve E44-lr2e-4-from-47 e44-start47-fit-lr2e-4)" "$(curve E41c-starts-norm-lr2e-4-from-47 e41c-start47-fit-starts-norm-lr2e-4)"
+    "$(curve E42-as-E41c-from-66 e42-start66-fit-starts-norm-lr2e-4)" "$(curve E43b-as-E41c-from-E2-stage0 e43b-from-e2stage0-fit-lr2e-4)"
+    "$(curve E47-J-first-from-E2-stage0 e47-from-e2stage0-J-first)" "$(curve E45-as-E41c-from-scratch e45-scratch-fit-lr2e-4)")
+attitude_figure attitude-basin-lr.png "prism: the fit at stride 12 by learning rate and start" "${lr[@]}"
