@@ -528,7 +528,8 @@ TEST_F(LearningRuns, NoGroundTruthReachesTrainingButTheDiagnosticUsesIt) {
       a.lr_inertia = b.lr_inertia = 3e-3;
     } else {
       a.schedule = b.schedule =
-          "until=16,roll=3,lr=2e-3,latent_r=1,latent_pi=1,consensus=1,conservation=1,fit=1,rotate=1,spread=1; "
+          "until=16,roll=3,lr=2e-3,latent_r=1,latent_pi=1,consensus=1,conservation=1,fit=1,fit_starts=3,fit_norm=1,"
+          "fit_scale=0.5,rotate=1,spread=1; "
           "stride=2,ae=1,dyn=1,latent_r=1";
     }
     const auto ma = train_and_read(a), mb = train_and_read(b);
