@@ -156,6 +156,7 @@ LossTerms HgnModel::forward_window(const Tensor& windows) {
   t.rotate = torch::zeros({}, windows.options());
   t.consensus = torch::zeros({}, windows.options());
   t.conservation = torch::zeros({}, windows.options());
+  t.chart = torch::zeros({}, windows.options());
   t.fit = torch::zeros({}, windows.options());
   return t;
 }

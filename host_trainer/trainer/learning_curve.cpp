@@ -191,7 +191,7 @@ LossTerms diagnostic_losses(SequenceModel& model, const Tensor& windows, const T
   const Tensor R = true_R.flatten(0, 1);
   LossTerms t;
   const Tensor zero = torch::zeros({}, windows.options());
-  t.ae = t.dyn = t.latent_r = t.latent_pi = t.spread = t.rotate = t.consensus = t.conservation = t.fit = t.recon = t.kl = zero;
+  t.ae = t.dyn = t.latent_r = t.latent_pi = t.spread = t.rotate = t.consensus = t.conservation = t.fit = t.chart = t.recon = t.kl = zero;
   if (mode == Diagnostic::kSupervisedEncoder) {
     t.total = (model.encode(frames) - R).pow(2).sum({-2, -1}).mean();
   } else {

@@ -455,7 +455,8 @@ Tensor fit_loss(SequenceModel& model, const Tensor& R_ae, std::int64_t stride, d
   return (cost.mean(-1) / (motion + kTiny)).mean();
 }
 
-LossTerms compute_losses(SequenceModel& model, const Tensor& all_frames, const LossWeights& weights, bool report_unused) {
+LossTerms compute_losses(SequenceModel& model, const Tensor& all_frames, const LossWeights& weights, bool report_unused,
+                         const Tensor& chart_R) {
   TORCH_CHECK(all_frames.dim() == 5, "compute_losses: expected (B, L, 3, H, W), got ", all_frames.sizes());
   const std::int64_t S = weights.frame_stride;
   TORCH_CHECK(S >= 1, "compute_losses: frame_stride must be >= 1, got ", S);
@@ -512,6 +513,15 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& all_frames, const L
     t.latent_pi = torch::zeros({}, windows.options());
   }
   t.spread = term(weights.spread, [&] { return R_ae.flatten(0, 1).mean(0).pow(2).sum(); });
+  TORCH_CHECK(weights.chart == 0.0 || chart_R.defined(), "compute_losses: the chart term needs the chart's attitudes");
+  if (chart_R.defined()) {
+    TORCH_CHECK(chart_R.dim() == 4 && chart_R.size(0) == B && chart_R.size(1) == all_frames.size(1),
+                "compute_losses: chart attitudes ", chart_R.sizes(), " for windows ", all_frames.sizes());
+    const Tensor chart = S == 1 ? chart_R : chart_R.slice(1, 0, chart_R.size(1), S);
+    t.chart = term(weights.chart, [&] { return (R_ae - chart).pow(2).sum({-2, -1}).mean(); });
+  } else {
+    t.chart = unused;
+  }
   if (weights.rotate != 0.0) {
     const Tensor phi = (torch::rand({B * L}, windows.options()) * 2.0 - 1.0) * M_PI;
     const Tensor turned = model.encode(rotate_images_about_camera_axis(frames, phi));
@@ -522,7 +532,7 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& all_frames, const L
   }
   t.total = weights.ae * t.ae + weights.dyn * t.dyn + weights.latent_r * t.latent_r + weights.latent_pi * t.latent_pi +
             weights.spread * t.spread + weights.rotate * t.rotate + weights.consensus * t.consensus +
-            weights.conservation * t.conservation + weights.fit * t.fit;
+            weights.conservation * t.conservation + weights.fit * t.fit + weights.chart * t.chart;
   t.recon = torch::zeros({}, windows.options());
   t.kl = torch::zeros({}, windows.options());
   return t;

@@ -126,6 +126,9 @@ struct LossWeights {
   double consensus = 0.0;
   double conservation = 0.0;
   double fit = 0.0;
+  // The chart term (compute_losses): the encoder pulled towards attitudes
+  // given per frame (rbd-chart's, computed from the images alone).
+  double chart = 0.0;
   // Frames per rollout (>= 3): dyn, latent_r, latent_pi and consensus cut the
   // window into chunks of this many frames, each rolled out from its own
   // first two; frames past the last whole chunk are left out of them. 0 (or
@@ -148,7 +151,7 @@ struct LossWeights {
 };
 
 struct LossTerms {
-  torch::Tensor ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit, total;  // scalars
+  torch::Tensor ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit, chart, total;  // scalars
   torch::Tensor recon, kl;                            // hgn's terms (hgn.h); zero for the others
 };
 
@@ -195,6 +198,11 @@ struct LossTerms {
 //             fit_loss). Unlike latent_r, an encoder error of a few
 //             degrees costs a few degrees, not the error of a momentum taken
 //             from two frames and carried over the window.
+//   chart     mean ||R_ae_i - R_chart_i||_F^2, i = 0 .. L-1, against the
+//             attitudes chart_R (B, L_all, 3, 3) given per frame of the
+//             windows (taken at frame_stride as the frames are): rbd-chart's
+//             pseudo-attitudes, computed from the images without labels
+//             (chart.h). Needs chart_R; 0 without it and weight 0.
 // Terms with weight 0 are computed without gradient (reported only).
 // Images (N, 3, H, W) turned about their centre so that they show the scene
 // after the rotation R_z(phi) about the camera axis (image right = inertial
@@ -232,7 +240,9 @@ torch::Tensor rotation_about_z(const torch::Tensor& phi);
 // With report_unused false, the decoder terms (ae, dyn) of weight 0 are not
 // computed at all (reported as 0): a stage that trains the encoder alone
 // then runs no decoder.
+// chart_R: the chart term's attitudes per frame of the windows (B, L, 3, 3),
+// undefined when no chart is given (then the chart weight must be 0).
 LossTerms compute_losses(SequenceModel& model, const torch::Tensor& windows, const LossWeights& weights,
-                         bool report_unused = true);
+                         bool report_unused = true, const torch::Tensor& chart_R = torch::Tensor());
 
 }  // namespace rbd::trainer

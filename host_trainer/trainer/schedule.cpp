@@ -38,7 +38,7 @@ constexpr std::pair<const char*, double StageWeights::*> kWeightKeys[] = {
     {"latent_r", &StageWeights::latent_r}, {"latent_pi", &StageWeights::latent_pi},
     {"spread", &StageWeights::spread}, {"rotate", &StageWeights::rotate},
     {"consensus", &StageWeights::consensus}, {"conservation", &StageWeights::conservation},
-    {"fit", &StageWeights::fit}};
+    {"fit", &StageWeights::fit}, {"chart", &StageWeights::chart}};
 
 double* weight_of(StageWeights& weights, const std::string& key) {
   for (const auto& [name, member] : kWeightKeys) {
@@ -88,7 +88,7 @@ Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
       *weight = v;
     } else {
       throw std::runtime_error("--schedule stage '" + text + "': unknown key '" + key +
-                               "' (until, seq, lr, roll, stride, fit_scale, fit_starts, fit_norm, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit)");
+                               "' (until, seq, lr, roll, stride, fit_scale, fit_starts, fit_norm, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit, chart)");
     }
   }
   if (st.seq_len == 0) st.seq_len = max_seq_len;

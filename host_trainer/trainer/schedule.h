@@ -21,7 +21,7 @@
 //               fit_loss; default 1)
 //   fit_norm=1  the fit term per unit of each window's motion (models.h
 //               fit_loss per_motion; default 0)
-//   ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit
+//   ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit, chart
 //               loss weights (default 0)
 #pragma once
 
@@ -33,7 +33,7 @@ namespace rbd::trainer {
 
 struct StageWeights {
   double ae = 0.0, dyn = 0.0, latent_r = 0.0, latent_pi = 0.0, spread = 0.0, rotate = 0.0, consensus = 0.0,
-         conservation = 0.0, fit = 0.0;
+         conservation = 0.0, fit = 0.0, chart = 0.0;
 };
 
 struct Stage {

@@ -21,6 +21,7 @@
 #include "progress.h"
 #include "run_io.h"
 #include "schedule.h"
+#include "so3_torch.h"
 
 namespace rbd::trainer {
 namespace fs = std::filesystem;
@@ -128,14 +129,14 @@ LossWeights preset_weights(const std::string& preset) {
 }
 
 // Sums of total, ae, dyn, latent_r, latent_pi, recon, kl, spread, rotate,
-// consensus, conservation, fit (in this order).
-constexpr int kTerms = 12;
+// consensus, conservation, fit, chart (in this order).
+constexpr int kTerms = 13;
 
 struct Accumulator {
   double sums[kTerms] = {};
   double count = 0;
   void add(const LossTerms& t, double n) {
-    const Tensor v = torch::stack({t.total, t.ae, t.dyn, t.latent_r, t.latent_pi, t.recon, t.kl, t.spread, t.rotate, t.consensus, t.conservation, t.fit})
+    const Tensor v = torch::stack({t.total, t.ae, t.dyn, t.latent_r, t.latent_pi, t.recon, t.kl, t.spread, t.rotate, t.consensus, t.conservation, t.fit, t.chart})
                          .detach().to(torch::kCPU).to(torch::kFloat64);
     for (int i = 0; i < kTerms; ++i) sums[i] += n * v[i].item<double>();
     count += n;
@@ -157,7 +158,7 @@ struct Accumulator {
   EpochLosses mean() const {
     const double c = count > 0 ? count : 1.0;
     return {sums[0] / c, sums[1] / c, sums[2] / c, sums[3] / c, sums[4] / c, sums[5] / c, sums[6] / c, sums[7] / c, sums[8] / c,
-            sums[9] / c, sums[10] / c, sums[11] / c};
+            sums[9] / c, sums[10] / c, sums[11] / c, sums[12] / c};
   }
 };
 
@@ -166,7 +167,7 @@ json losses_json(const EpochLosses& l, ModelKind kind) {
   if (kind == ModelKind::kHgn) return {{"total", l.total}, {"recon", l.recon}, {"kl", l.kl}, {"dyn", l.dyn}};
   return {{"total", l.total}, {"ae", l.ae},   {"dyn", l.dyn}, {"latent_r", l.latent_r}, {"latent_pi", l.latent_pi},
           {"spread", l.spread}, {"rotate", l.rotate}, {"consensus", l.consensus},
-          {"conservation", l.conservation}, {"fit", l.fit}};
+          {"conservation", l.conservation}, {"fit", l.fit}, {"chart", l.chart}};
 }
 
 // The model being trained: so3, lstm or node with the paper's losses
@@ -185,13 +186,56 @@ struct Trainee {
   }
   torch::nn::Module& module() { return hgn ? static_cast<torch::nn::Module&>(*hgn) : *sequence; }
   // true_R: the windows' stored attitudes, defined for diagnostic runs only.
+  // chart_R: the windows' chart attitudes (--chart), undefined without one.
   // Training skips the decoder terms of weight 0; validation reports every term.
-  LossTerms losses(const Tensor& windows, const Tensor& true_R, const LossWeights& w, bool training) {
+  LossTerms losses(const Tensor& windows, const Tensor& true_R, const LossWeights& w, bool training,
+                   const Tensor& chart_R) {
     if (hgn) return hgn->forward_window(windows);
     if (diagnostic_reads_attitudes(diagnostic)) return diagnostic_losses(*sequence, windows, true_R, diagnostic);
-    return compute_losses(*sequence, windows, w, /*report_unused=*/!training);
+    return compute_losses(*sequence, windows, w, /*report_unused=*/!training, chart_R);
   }
 };
+
+// rbd-chart's attitudes for --chart: chart.npy holds float64 [w, x, y, z]
+// (n, T + 1, 4), one unit quaternion per frame of the dataset, computed from
+// the images alone (chart.h). Returned as inertial_R_body (n, T + 1, 3, 3).
+Tensor load_chart(const std::string& path, const Dataset& data) {
+  const rbd::host::NpyFile file(path);
+  if (file.dtype() != rbd::host::NpyDtype::kFloat64) throw std::runtime_error("--chart " + path + ": expected float64");
+  file.require_shape({data.trajectories(), data.frames(), 4});
+  const Tensor q = torch::from_blob(const_cast<double*>(file.as_float64()), {data.trajectories(), data.frames(), 4},
+                                    torch::kFloat64).clone();
+  const Tensor norm_error = (q.norm(2, -1) - 1.0).abs();
+  if (!torch::isfinite(q).all().item<bool>() || norm_error.max().item<double>() > 1e-6) {
+    throw std::runtime_error("--chart " + path + ": not unit quaternions (finite, |q| = 1 within 1e-6)");
+  }
+  return quat_to_matrix(q).to(torch::kFloat32);
+}
+
+// The chart's attitudes for the windows' first `count` frames (B, count, 3, 3);
+// undefined without a chart.
+Tensor chart_windows(const Tensor& chart, const std::vector<Window>& part, std::int64_t count,
+                     const torch::Device& device) {
+  if (!chart.defined()) return Tensor();
+  std::vector<Tensor> rows;
+  for (const auto& [k, t0] : part) rows.push_back(chart[k].narrow(0, t0, count));
+  return torch::stack(rows).to(device);
+}
+
+// FNV-1a 64 of a file's bytes, in hex: config.json records the chart's, so
+// that --resume refuses a chart that changed.
+std::string file_fnv1a64(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path + ": cannot read");
+  std::uint64_t h = 1469598103934665603ull;
+  char buf[1 << 16];
+  while (in.read(buf, sizeof buf) || in.gcount() > 0) {
+    for (std::streamsize i = 0; i < in.gcount(); ++i) h = (h ^ static_cast<unsigned char>(buf[i])) * 1099511628211ull;
+  }
+  char hex[32];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+  return hex;
+}
 
 struct Position {
   std::int64_t epoch = 0;           // completed epochs
@@ -248,10 +292,10 @@ Position load_checkpoint(const std::string& path, torch::nn::Module& model, torc
   pos.best_val_dyn = read("best_val_dyn").item<double>();
   // Sums of the terms, the window count and the skipped batches; checkpoints
   // written before recon and kl existed hold 5 sums, before spread and rotate 7,
-  // before consensus 9, before conservation 10, before fit 11.
+  // before consensus 9, before conservation 10, before fit 11, before chart 12.
   const Tensor partial = read("partial_epoch_sums");
   const int terms = static_cast<int>(partial.numel()) - 2;
-  if (terms != 5 && terms != 7 && terms != 9 && terms != 10 && terms != 11 &&
+  if (terms != 5 && terms != 7 && terms != 9 && terms != 10 && terms != 11 && terms != 12 &&
       terms != kTerms) throw std::runtime_error(path + ": partial_epoch_sums has an unknown layout (" + std::to_string(terms) + " sums)");
   for (int i = 0; i < terms; ++i) pos.partial.sums[i] = partial[i].item<double>();
   pos.partial.count = partial[terms].item<double>();
@@ -341,6 +385,9 @@ json make_config_json(const TrainOptions& o, const Dataset& data, const json& lo
           {"lr_inertia", o.lr_inertia},
           {"diagnostic", effective_diagnostic(o)},
           {"init_from", init_source(o).record},
+          {"chart", o.chart.empty() ? json()
+                                    : json{{"path", fs::absolute(o.chart).lexically_normal().string()},
+                                           {"fnv1a64", file_fnv1a64(o.chart)}}},
           {"epochs", o.epochs},
           {"optimizer", "adam"},
           {"best_checkpoint_metric", "val dyn"}};
@@ -350,7 +397,7 @@ json make_config_json(const TrainOptions& o, const Dataset& data, const json& lo
 // Runs written before a key existed get its neutral value.
 const char* const kFixedKeys[] = {"dataset", "model",  "seq_len",      "batch",      "world_size", "micro_batches",
                                   "lr",      "weight_decay", "grad_clip", "seed",    "substeps",   "loss_weights",
-                                  "schedule", "lr_inertia",  "diagnostic", "init_from"};
+                                  "schedule", "lr_inertia",  "diagnostic", "init_from", "chart"};
 json fixed_value(const json& config, const char* key) {
   if (!config.contains(key)) {
     if (std::strcmp(key, "world_size") == 0 || std::strcmp(key, "micro_batches") == 0) return 1;
@@ -383,7 +430,7 @@ std::string fmt(const char* f, double v) {
 // windows and the sums are added up.
 EpochLosses validate(Trainee& model, const Dataset& data, const std::vector<Window>& all_windows,
                      std::int64_t seq_len, std::int64_t batch, const LossWeights& weights,
-                     const torch::Device& device, ProcessGroup& group) {
+                     const torch::Device& device, ProcessGroup& group, const Tensor& chart) {
   const std::size_t n = all_windows.size(), W = static_cast<std::size_t>(group.world_size());
   const std::size_t r = static_cast<std::size_t>(group.rank());
   const std::vector<Window> windows(all_windows.begin() + static_cast<std::ptrdiff_t>(n * r / W),
@@ -396,7 +443,9 @@ EpochLosses validate(Trainee& model, const Dataset& data, const std::vector<Wind
                                    windows.begin() + static_cast<std::ptrdiff_t>(std::min(windows.size(), i + static_cast<std::size_t>(batch))));
     const Tensor truth =
         diagnostic_reads_attitudes(model.diagnostic) ? load_true_attitudes(data, part, seq_len, device) : Tensor();
-    acc.add(model.losses(load_frames(data, part, seq_len, device), truth, weights, false), static_cast<double>(part.size()));
+    acc.add(model.losses(load_frames(data, part, seq_len, device), truth, weights, false,
+                         chart_windows(chart, part, seq_len, device)),
+            static_cast<double>(part.size()));
   }
   acc.all_reduce(group);
   return acc.mean();
@@ -448,7 +497,7 @@ std::vector<Stage> run_stages(const TrainOptions& o, ModelKind kind, const LossW
     Stage only;
     only.seq_len = o.seq_len;
     only.weights = {base.ae, base.dyn, base.latent_r, base.latent_pi, base.spread, base.rotate, base.consensus,
-                    base.conservation, base.fit};
+                    base.conservation, base.fit, 0.0};
     return {only};
   }
   if (kind == ModelKind::kHgn) throw std::runtime_error("--schedule: hgn has its own loss and takes none");
@@ -480,6 +529,7 @@ LossWeights stage_loss_weights(const Stage& st) {
   w.consensus = st.weights.consensus;
   w.conservation = st.weights.conservation;
   w.fit = st.weights.fit;
+  w.chart = st.weights.chart;
   w.rollout_frames = st.rollout_frames;
   w.frame_stride = st.frame_stride;
   w.fit_robust_scale = st.fit_robust_scale;
@@ -599,6 +649,18 @@ TrainSummary run_training(const TrainOptions& o) {
     throw std::runtime_error("--seq-len " + std::to_string(o.seq_len) + " is longer than the trajectories (" +
                              std::to_string(data.frames()) + " frames)");
   }
+  const bool chart_weighted =
+      std::any_of(stages.begin(), stages.end(), [](const Stage& st) { return st.weights.chart != 0.0; });
+  if (chart_weighted && o.chart.empty()) {
+    throw std::runtime_error("--schedule weights the chart term: give the chart with --chart (rbd-chart's chart.npy)");
+  }
+  if (!o.chart.empty() && !chart_weighted) {
+    throw std::runtime_error("--chart is given, but no --schedule stage weights the chart term (chart=W)");
+  }
+  if (!o.chart.empty() && diagnostic_reads_attitudes(diagnostic)) {
+    throw std::runtime_error("--chart: not with --diagnostic " + o.diagnostic);
+  }
+  const Tensor chart = o.chart.empty() ? Tensor() : load_chart(o.chart, data);
 
   // Run directory.
   const std::string run = o.out_dir;
@@ -765,7 +827,8 @@ TrainSummary run_training(const TrainOptions& o) {
         const Tensor frames = load_frames(data, part, stage.seq_len, device);
         const Tensor truth =
             diagnostic_reads_attitudes(diagnostic) ? load_true_attitudes(data, part, stage.seq_len, device) : Tensor();
-        const LossTerms terms = trainee.losses(frames, truth, stage_w, true);
+        const LossTerms terms =
+            trainee.losses(frames, truth, stage_w, true, chart_windows(chart, part, stage.seq_len, device));
         good = std::isfinite(terms.total.item<double>());
         if (!good) break;
         // The step's loss is the mean over all its windows, on every rank.
@@ -848,7 +911,8 @@ TrainSummary run_training(const TrainOptions& o) {
                       " Pi " + fmt("%.3g", m.latent_pi) +
                       (m.consensus != 0.0 ? " cons " + fmt("%.3g", m.consensus) : std::string()) +
                       (m.conservation != 0.0 ? " h,e " + fmt("%.3g", m.conservation) : std::string()) +
-                      (m.fit != 0.0 ? " fit " + fmt("%.3g", m.fit) : std::string());
+                      (m.fit != 0.0 ? " fit " + fmt("%.3g", m.fit) : std::string()) +
+                      (m.chart != 0.0 ? " chart " + fmt("%.3g", m.chart) : std::string());
         bar.update(b + 1, "loss " + fmt("%.4g", m.total) + " (" + terms + ") " +
                               fmt("%.1f", epoch_windows / std::max(secs, 1e-9)) + " windows/s" + curve_text);
       }
@@ -880,7 +944,7 @@ TrainSummary run_training(const TrainOptions& o) {
     }
     const EpochLosses train_losses = pos.partial.mean();
     const LossWeights val_w = stage_loss_weights(stages[stage_index(stages, pos.windows_seen)]);
-    const EpochLosses val_losses = validate(trainee, data, val_windows, o.seq_len, o.batch, val_w, device, group);
+    const EpochLosses val_losses = validate(trainee, data, val_windows, o.seq_len, o.batch, val_w, device, group, chart);
     const bool is_best = val_losses.dyn < pos.best_val_dyn;
     const double windows_per_s = epoch_windows / std::max(train_seconds, 1e-9);
     json line = {{"epoch", pos.epoch + 1},

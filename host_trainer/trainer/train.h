@@ -45,6 +45,9 @@ struct TrainOptions {
   // A diagnostic ceiling that trains against the truth (learning_curve.h):
   // "" (a normal run), supervised-encoder or supervised-decoder.
   std::string diagnostic;
+  // rbd-chart's chart.npy: per-frame attitudes computed from the images alone,
+  // for the chart term (schedule key chart=W); empty: none.
+  std::string chart;
   // A run directory whose checkpoint_last.pt gives the initial weights (the
   // networks, J and BatchNorm statistics; not the optimiser's moments, the
   // window count or the generator). For screening losses from a given
@@ -102,7 +105,7 @@ void group_options_from_environment(GroupOptions* options);
 struct EpochLosses {
   double total = 0, ae = 0, dyn = 0, latent_r = 0, latent_pi = 0;
   double recon = 0, kl = 0;  // hgn
-  double spread = 0, rotate = 0, consensus = 0, conservation = 0, fit = 0;
+  double spread = 0, rotate = 0, consensus = 0, conservation = 0, fit = 0, chart = 0;
 };
 
 struct TrainSummary {

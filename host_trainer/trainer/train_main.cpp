@@ -59,9 +59,13 @@ int main(int argc, char** argv) {
                  "weight of the fit term: every frame against the torque-free trajectory fitted to its whole "
                  "window (so3 only; default 0)");
   app.add_option("--schedule", o.schedule,
-                 "curriculum: stages 'until=WINDOWS,seq=K,ae=W,dyn=W,latent_r=W,latent_pi=W,spread=W,rotate=W,consensus=W,conservation=W,fit=W,roll=K,stride=S,fit_scale=C,lr=X;...' "
+                 "curriculum: stages 'until=WINDOWS,seq=K,ae=W,dyn=W,latent_r=W,latent_pi=W,spread=W,rotate=W,consensus=W,conservation=W,fit=W,chart=W,roll=K,stride=S,fit_scale=C,lr=X;...' "
                  "(docs/training.md); replaces --loss-preset and --w-*");
   app.add_option("--lr-inertia", o.lr_inertia, "Adam learning rate of J (so3); 0: --lr")->capture_default_str();
+  app.add_option("--chart", o.chart,
+                 "rbd-chart's chart.npy: attitudes per frame computed from the images alone (no labels), for the "
+                 "schedule's chart term (chart=W)")
+      ->check(CLI::ExistingFile);
   app.add_option("--diagnostic", o.diagnostic,
                  "a reference run that reads the TRUTH: supervised-encoder | supervised-decoder (trained against "
                  "the true attitudes) or true-inertia (J fixed at the true inertia, the normal losses); for "

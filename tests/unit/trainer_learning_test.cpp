@@ -120,6 +120,59 @@ TEST(SpreadPrior, IsThreeForACollapsedLatentZeroForABalancedOneAndFallsUnderDesc
   EXPECT_LT(after, 0.5 * before) << "minimising the spread term must spread the latents (a wrong sign raises it)";
 }
 
+// ------------------------------------------------------------ chart term
+
+TEST(ChartTerm, IsTheMeanSquaredDistanceToTheChartAtTheFramesKeptAndFallsUnderDescent) {
+  torch::manual_seed(11);
+  auto model = tr::make_model(tr::ModelKind::kSo3, 1e-3, 1);
+  model->eval();  // BatchNorm from its running statistics: encode() gives the same as inside the loss
+  const std::int64_t B = 2, L = 7, S = 3;
+  const torch::Tensor windows = torch::rand({B, L, 3, 28, 28});
+  const torch::Tensor R_ae = model->encode(windows.flatten(0, 1)).view({B, L, 3, 3}).detach();
+  tr::LossWeights w{0.0, 0.0, 0.0, 0.0};
+  w.chart = 1.0;
+  // The chart equal to the encoder's own attitudes costs nothing.
+  EXPECT_NEAR(tr::compute_losses(*model, windows, w, true, R_ae).chart.item<double>(), 0.0, 1e-10);
+  // A chart turned by a known angle about z at every frame costs ||R - Rz R||^2 = 4 (1 - cos a) per frame.
+  const double a = 0.7;
+  const torch::Tensor turned = torch::matmul(rotation_z(a), R_ae);
+  EXPECT_NEAR(tr::compute_losses(*model, windows, w, true, turned).chart.item<double>(), 4.0 * (1.0 - std::cos(a)), 1e-5);
+  // With a frame stride only frames 0, S, 2S count: a chart wrong at the other frames costs nothing.
+  torch::Tensor partly = turned.clone();
+  for (std::int64_t i = 0; i < L; i += S) partly.select(1, i).copy_(R_ae.select(1, i));
+  w.frame_stride = S;
+  EXPECT_NEAR(tr::compute_losses(*model, windows, w, true, partly).chart.item<double>(), 0.0, 1e-10);
+  w.frame_stride = 1;
+  EXPECT_GT(tr::compute_losses(*model, windows, w, true, partly).chart.item<double>(), 0.1);
+  // Its weight without a chart is refused; without weight or chart it is 0.
+  EXPECT_THROW(tr::compute_losses(*model, windows, w), c10::Error);
+  w.chart = 0.0;
+  w.spread = 1.0;
+  EXPECT_EQ(tr::compute_losses(*model, windows, w).chart.item<double>(), 0.0);
+  // Descent on the chart term brings the encoder to the chart (a wrong sign drives it away).
+  w.spread = 0.0;
+  w.chart = 1.0;
+  model->train();
+  torch::optim::Adam adam(model->parameters(), torch::optim::AdamOptions(1e-3));
+  const double before = tr::compute_losses(*model, windows, w, true, turned).chart.item<double>();
+  for (int i = 0; i < 40; ++i) {
+    adam.zero_grad();
+    const tr::LossTerms t = tr::compute_losses(*model, windows, w, true, turned);
+    EXPECT_NEAR(t.total.item<double>(), t.chart.item<double>(), 1e-6);
+    t.total.backward();
+    adam.step();
+  }
+  EXPECT_LT(tr::compute_losses(*model, windows, w, true, turned).chart.item<double>(), 0.5 * before);
+}
+
+TEST(Schedule, TakesTheChartWeight) {
+  const auto stages = tr::parse_schedule("until=10,chart=1,stride=10; fit=1,spread=1", 97);
+  ASSERT_EQ(stages.size(), 2u);
+  EXPECT_EQ(stages[0].weights.chart, 1.0);
+  EXPECT_EQ(stages[0].frame_stride, 10);
+  EXPECT_EQ(stages[1].weights.chart, 0.0);
+}
+
 // ------------------------------------------------------------ in-plane rotation
 
 torch::Tensor rendered(const torch::Tensor& R) {  // (3, 3) float -> (1, 3, 28, 28) in [0,1]
@@ -617,6 +670,71 @@ TEST_F(LearningRuns, SupervisedDecoderCeilingReconstructsFromTheTruth) {
   EXPECT_NEAR(lines.back().at("att_enc_median_deg").get<double>(), lines.front().at("att_enc_median_deg").get<double>(),
               1e-9)
       << "the decoder ceiling trains the decoder alone";
+}
+
+TEST_F(LearningRuns, AChartRunPullsTheEncoderToTheChartAndRefusesABadChart) {
+  rbd_test::TinyDataset spec;
+  const std::string data = root_ + "/data";
+  rbd_test::write_tiny_dataset(data, spec);
+  const std::int64_t n = spec.n, frames = spec.steps + 1;
+  // A chart: every frame at the attitude of a half turn about x (any unit quaternions would do).
+  std::vector<double> q(static_cast<std::size_t>(n * frames * 4), 0.0);
+  for (std::size_t i = 0; i < q.size(); i += 4) q[i + 1] = 1.0;
+  auto write_chart = [&](const std::string& path, const std::vector<double>& values, std::int64_t trajectories) {
+    rbd::host::write_npy(path, rbd::host::NpyDtype::kFloat64, {trajectories, frames, 4}, values.data(),
+                         values.size() * sizeof(double));
+  };
+  const std::string chart = root_ + "/chart.npy";
+  write_chart(chart, q, n);
+  tr::TrainOptions o = options(data, root_ + "/run");
+  o.epochs = 3;
+  o.batch = 8;
+  o.seq_len = 4;
+  o.chart = chart;
+  o.schedule = "chart=1";
+  tr::run_training(o);
+  std::ifstream metrics(o.out_dir + "/metrics.jsonl");
+  std::vector<double> chart_loss;
+  for (std::string line; std::getline(metrics, line);) chart_loss.push_back(nlohmann::json::parse(line).at("train").at("chart"));
+  ASSERT_EQ(chart_loss.size(), 3u);
+  EXPECT_GT(chart_loss.front(), 0.0);
+  EXPECT_LT(chart_loss.back(), chart_loss.front()) << "training on the chart term alone must lower it";
+  const nlohmann::json config = nlohmann::json::parse(std::ifstream(o.out_dir + "/config.json"));
+  EXPECT_EQ(config.at("chart").at("fnv1a64").get<std::string>().size(), 16u);
+
+  auto expect_refused = [&](auto change, const char* what) {
+    tr::TrainOptions bad = options(data, root_ + "/run-" + std::string(what));
+    bad.epochs = 1;
+    bad.batch = 8;
+    bad.seq_len = 4;
+    bad.chart = chart;
+    bad.schedule = "chart=1";
+    change(bad);
+    EXPECT_THROW(tr::run_training(bad), std::runtime_error) << what;
+  };
+  expect_refused([](tr::TrainOptions& b) { b.chart.clear(); }, "chart weight without a chart");
+  expect_refused([](tr::TrainOptions& b) { b.schedule = "ae=1"; }, "a chart no stage weights");
+  const std::string short_chart = root_ + "/short.npy";
+  write_chart(short_chart, std::vector<double>(q.begin(), q.end() - frames * 4), n - 1);
+  expect_refused([&](tr::TrainOptions& b) { b.chart = short_chart; }, "a chart of another dataset");
+  std::vector<double> not_unit = q;
+  not_unit[5] = 0.5;
+  const std::string bad_chart = root_ + "/not-unit.npy";
+  write_chart(bad_chart, not_unit, n);
+  expect_refused([&](tr::TrainOptions& b) { b.chart = bad_chart; }, "not unit quaternions");
+  // A resumed run refuses a chart that changed (here: half turns about y instead).
+  std::vector<double> other(q.size(), 0.0);
+  for (std::size_t i = 0; i < other.size(); i += 4) other[i + 2] = 1.0;
+  write_chart(chart, other, n);
+  tr::TrainOptions again = o;
+  again.resume = true;
+  again.epochs = 4;
+  try {
+    tr::run_training(again);
+    ADD_FAILURE() << "a resumed run took a changed chart";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("chart"), std::string::npos) << e.what();
+  }
 }
 
 TEST_F(LearningRuns, RefusesBadLearningOptions) {
