@@ -187,6 +187,7 @@ if(RBD_WITH_TORCH)
   target_compile_definitions(trainer_hgn_test PRIVATE RBD_TRAIN_EXE="$<TARGET_FILE:rbd-train>"
                                                       RBD_EVAL_EXE="$<TARGET_FILE:rbd-eval>")
   add_dependencies(trainer_hgn_test rbd-train rbd-eval)
+  rbd_trainer_test(trainer_chart_test)
   rbd_trainer_test(export_test)
   target_link_libraries(export_test PRIVATE rbd::exporter_torch rbd::datagen)
   add_test(NAME plot_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/trainer/plot_cli_test.sh $<TARGET_FILE:rbd-plot>)

@@ -18,6 +18,7 @@ add_library(rbd_trainer STATIC
   eval.cpp
   learning_curve.cpp
   schedule.cpp
+  chart.cpp
 )
 add_library(rbd::trainer ALIAS rbd_trainer)
 target_include_directories(rbd_trainer PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -38,3 +39,7 @@ target_compile_options(rbd-plot PRIVATE -Wall -Wextra -Werror)
 add_executable(rbd-eval eval_main.cpp)
 target_link_libraries(rbd-eval PRIVATE rbd::trainer CLI11::CLI11)
 target_compile_options(rbd-eval PRIVATE -Wall -Wextra -Werror)
+
+add_executable(rbd-chart chart_main.cpp)
+target_link_libraries(rbd-chart PRIVATE rbd::trainer CLI11::CLI11)
+target_compile_options(rbd-chart PRIVATE -Wall -Wextra -Werror)
