@@ -370,6 +370,33 @@ Chart chart_from_embedding(const Tensor& E_in, int starts, int iterations, std::
   return best;
 }
 
+int choose_candidate(const std::vector<ChartCandidate>& candidates) {
+  // For each K the orientation the rotation test prefers (the lower left residual).
+  std::vector<std::size_t> best_of_k;
+  for (std::size_t i = 0; i < candidates.size(); ++i) {
+    auto same = std::find_if(best_of_k.begin(), best_of_k.end(), [&](std::size_t j) { return candidates[j].K == candidates[i].K; });
+    if (same == best_of_k.end()) {
+      best_of_k.push_back(i);
+    } else if (candidates[i].left_deg < candidates[*same].left_deg) {
+      *same = i;
+    }
+  }
+  if (best_of_k.empty()) throw std::runtime_error("choose_candidate: no candidates");
+  // Each K's rank by the rotation test and by the residual of its linear map;
+  // the lowest sum of the two ranks wins, a tie going to the lower left residual.
+  auto rank = [&](std::size_t a, auto key) {
+    return std::count_if(best_of_k.begin(), best_of_k.end(), [&](std::size_t b) { return key(candidates[b]) < key(candidates[a]); });
+  };
+  auto left = [](const ChartCandidate& c) { return c.left_deg; };
+  auto residual = [](const ChartCandidate& c) { return c.residual; };
+  std::size_t best = best_of_k.front();
+  for (std::size_t a : best_of_k) {
+    const auto sum_a = rank(a, left) + rank(a, residual), sum_best = rank(best, left) + rank(best, residual);
+    if (sum_a < sum_best || (sum_a == sum_best && candidates[a].left_deg < candidates[best].left_deg)) best = a;
+  }
+  return static_cast<int>(best);
+}
+
 std::pair<double, double> rotation_consistency(const Tensor& R_in, const Tensor& turned) {
   const Tensor R = R_in.to(torch::kFloat64);
   const Tensor Rt = R.index_select(0, turned.to(torch::kInt64));
@@ -588,15 +615,13 @@ ChartReport build_chart(const ChartOptions& o) {
       cand.right_deg = right;
       report.candidates.push_back(cand);
       charts.push_back(R);
-      if (report.chosen < 0 || left < report.candidates[static_cast<std::size_t>(report.chosen)].left_deg) {
-        report.chosen = static_cast<int>(report.candidates.size()) - 1;
-      }
       if (!o.quiet) {
         std::fprintf(stderr, "rbd-chart:   K %2d %-7s residual %.3f, rotation test left %.1f right %.1f deg\n", K, kind,
                      c.residual, left, right);
       }
     }
   }
+  report.chosen = chart::choose_candidate(report.candidates);
   const ChartCandidate& chosen = report.candidates[static_cast<std::size_t>(report.chosen)];
   const Tensor R_chosen = charts[static_cast<std::size_t>(report.chosen)];
   {

@@ -8,9 +8,10 @@
 // normalised Laplacian are, on a faithful graph, a linear image of the nine
 // entries of the attitude, and a 9 x K linear map found by alternating
 // projections onto SO(3) gives each frame a rotation. The candidates (K, the
-// chart or its inverse) are scored without labels by the in-plane rotation:
-// the nearest frame to a frame's image turned by 90 degrees must be a left
-// multiplication of its attitude by one fixed rotation. The chosen chart is
+// chart or its inverse) are scored without labels by the in-plane rotation
+// (the nearest frame to a frame's image turned by 90 degrees must be a left
+// multiplication of its attitude by one fixed rotation) and by the linear
+// map's residual; chart::choose_candidate keeps one. The chosen chart is
 // extended to every frame of the dataset (the chart of the nearest charted
 // frame) and written as <out>/chart.npy (float64, (n, T+1, 4), [w, x, y, z],
 // w >= 0) with a report <out>/chart.json.

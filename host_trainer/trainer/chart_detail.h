@@ -5,6 +5,8 @@
 
 #include <torch/torch.h>
 
+#include "chart.h"
+
 #include <cstdint>
 #include <string>
 #include <utility>
@@ -78,6 +80,14 @@ struct Chart {
 // on E) from `starts` random L (seeded: the same result for the same seed);
 // the start of least residual.
 Chart chart_from_embedding(const torch::Tensor& E, int starts, int iterations, std::uint64_t seed);
+
+// The candidate kept (an index into candidates): for each K the orientation
+// with the lower left residual of the rotation test; of those, the lowest sum
+// of the ranks by left residual and by the linear map's residual (a tie goes to
+// the lower left residual). Both scores are label-free: the rotation test
+// checks that the chart turns with the image, the residual that the
+// eigenvectors are a linear image of rotation matrices.
+int choose_candidate(const std::vector<ChartCandidate>& candidates);
 
 // Median residual in degrees of R[turned] ~ G R with one fitted rotation G
 // (left), and of R[turned] ~ R G (right).

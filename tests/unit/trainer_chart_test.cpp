@@ -309,6 +309,31 @@ TEST_F(Chart, RotationConsistencyTellsLeftFromRight) {
   EXPECT_LT(ch::rotation_consistency(to_tensor(moved), turned).first, 1e-4);
 }
 
+TEST(ChartChoice, RanksTheRotationTestAndTheResidual) {
+  using rbd::trainer::ChartCandidate;
+  auto cand = [](int K, const char* kind, double residual, double left) {
+    ChartCandidate c;
+    c.K = K;
+    c.kind = kind;
+    c.residual = residual;
+    c.left_deg = left;
+    return c;
+  };
+  // The numbers of the prism (seed 0): K 9 has the lowest left residual but the
+  // worst map; K 12 is second on both and wins.
+  const std::vector<ChartCandidate> prism = {
+      cand(9, "chart", 0.374, 92.0),  cand(9, "inverse", 0.374, 21.9),  cand(11, "chart", 0.309, 90.5),
+      cand(11, "inverse", 0.309, 24.6), cand(12, "chart", 0.287, 24.0), cand(12, "inverse", 0.287, 91.6),
+      cand(16, "chart", 0.280, 88.7), cand(16, "inverse", 0.280, 34.6)};
+  EXPECT_EQ(ch::choose_candidate(prism), 4);
+  // Each K takes the orientation the rotation test prefers, whatever the order.
+  EXPECT_EQ(ch::choose_candidate({cand(9, "chart", 0.3, 80.0), cand(9, "inverse", 0.3, 20.0)}), 1);
+  EXPECT_EQ(ch::choose_candidate({cand(9, "chart", 0.3, 20.0), cand(9, "inverse", 0.3, 80.0)}), 0);
+  // A tie of rank sums goes to the lower left residual.
+  EXPECT_EQ(ch::choose_candidate({cand(9, "chart", 0.2, 30.0), cand(10, "chart", 0.3, 25.0)}), 1);
+  EXPECT_THROW(ch::choose_candidate({}), std::runtime_error);
+}
+
 TEST(ChartMedian, MeanOfTheMiddleTwo) {
   EXPECT_EQ(ch::median({3.0, 1.0, 2.0}), 2.0);
   EXPECT_EQ(ch::median({4.0, 1.0, 3.0, 2.0}), 2.5);
