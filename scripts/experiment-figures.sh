@@ -95,3 +95,8 @@ lr=("$(curve E41a-starts-lr1e-3-from-47 e41a-start47-fit-starts)" "$(curve E41b-
     "$(curve E42-as-E41c-from-66 e42-start66-fit-starts-norm-lr2e-4)" "$(curve E43b-as-E41c-from-E2-stage0 e43b-from-e2stage0-fit-lr2e-4)"
     "$(curve E47-J-first-from-E2-stage0 e47-from-e2stage0-J-first)" "$(curve E45-as-E41c-from-scratch e45-scratch-fit-lr2e-4)")
 attitude_figure attitude-basin-lr.png "prism: the fit at stride 12 by learning rate and start" "${lr[@]}"
+# The fifth round (E54-E58): from the label-free chart, against the fourth round's best.
+chart=("$(curve E58-rbd-chart-ranks-then-fit e58-rbd-chart-ranks-then-fit)" "$(curve E57-rbd-chart-test-only-then-fit e57-rbd-chart-then-fit)" "$(curve E56-fit-from-chart e56-fit-from-chart)"
+       "$(curve E41c-fit-from-supervised-47 e41c-start47-fit-starts-norm-lr2e-4)"
+       "$(curve E54-scratch-fit-rotate-ae e54-scratch-fit-rotate-ae)" "$(curve E45-scratch-fit e45-scratch-fit-lr2e-4)")
+attitude_figure attitude-chart.png "prism: the fit from the label-free chart (E56-E58) and from scratch" "${chart[@]}"
