@@ -40,6 +40,21 @@ std::vector<double> degrees(const std::vector<double>& rad) {
   return out;
 }
 
+// Pixel MSE x 1e3 of holding frame `last` over the next `horizon` frames.
+double hold_mse_x1e3(const Tensor& frames, std::int64_t last, std::int64_t horizon) {
+  const Tensor target = frames.narrow(1, last + 1, horizon);
+  return 1e3 * (target - frames.select(1, last).unsqueeze(1)).pow(2).mean().item<double>();
+}
+
+// Rows [first, first + count) of each trajectory's block of `per_traj`.
+std::vector<Eigen::Matrix3d> frames_of(const std::vector<Eigen::Matrix3d>& all, std::int64_t trajectories,
+                                       std::int64_t per_traj, std::int64_t first, std::int64_t count) {
+  std::vector<Eigen::Matrix3d> out;
+  for (std::int64_t b = 0; b < trajectories; ++b)
+    for (std::int64_t t = first; t < first + count; ++t) out.push_back(all[static_cast<std::size_t>(b * per_traj + t)]);
+  return out;
+}
+
 }  // namespace
 
 std::vector<Eigen::Matrix3d> to_matrices(const Tensor& R) {
@@ -91,42 +106,47 @@ CurveProbe::CurveProbe(const Dataset& data, const std::vector<std::int64_t>& tra
     throw std::runtime_error("learning curve: horizon " + std::to_string(horizon) + " needs " +
                              std::to_string(horizon + 2) + " frames, the dataset has " + std::to_string(data.frames()));
   }
+  // The prediction after a fit needs frames 0 .. kFitObservedFrames + horizon - 1.
+  fit_frames_ = kFitObservedFrames + horizon <= data.frames() ? kFitObservedFrames : 0;
+  const std::int64_t loaded = std::max(horizon + 2, fit_frames_ + horizon);
   std::vector<std::pair<std::int64_t, std::int64_t>> starts;
   for (std::int64_t k : trajectories) starts.emplace_back(k, 0);
-  frames_ = load_frames(data, starts, horizon + 2, device);
-  truth_ = load_true_attitudes(data, starts, horizon + 2, torch::Device(torch::kCPU)).to(torch::kFloat64);
-  const Tensor target = frames_.narrow(1, 2, horizon);
-  const Tensor hold = frames_.select(1, 1).unsqueeze(1);
-  hold_mse_x1e3_ = 1e3 * (target - hold).pow(2).mean().item<double>();
+  frames_ = load_frames(data, starts, loaded, device);
+  truth_ = load_true_attitudes(data, starts, loaded, torch::Device(torch::kCPU)).to(torch::kFloat64);
+  hold_mse_x1e3_ = hold_mse_x1e3(frames_, 1, horizon);
+  if (fit_frames_ > 0) hold_fit_mse_x1e3_ = hold_mse_x1e3(frames_, fit_frames_ - 1, horizon);
 }
 
 json CurveProbe::measure(SequenceModel* model, HgnModel* hgn) const {
   TORCH_CHECK((model == nullptr) != (hgn == nullptr), "CurveProbe::measure: give exactly one model");
   torch::NoGradGuard no_grad;
-  const std::int64_t H = horizon_, n_frames = H + 2;
-  const Tensor target = frames_.narrow(1, 2, H);
+  const std::int64_t H = horizon_, n_frames = H + 2, loaded = frames_.size(1);
+  const Tensor frames = frames_.narrow(1, 0, n_frames);
+  const Tensor target = frames.narrow(1, 2, H);
   json out = {{"horizon", H}, {"hold_mse_x1e3", hold_mse_x1e3_}};
   if (hgn != nullptr) {
     hgn->eval();
-    const Tensor rollout = hgn->rollout_frames(frames_.select(1, 0), frames_.select(1, 1), H + 1).clamp(0.0, 1.0);
+    const Tensor rollout = hgn->rollout_frames(frames.select(1, 0), frames.select(1, 1), H + 1).clamp(0.0, 1.0);
     out["pred_mse_x1e3"] = 1e3 * (rollout.narrow(1, 2, H) - target).pow(2).mean().item<double>();
     return out;
   }
   model->eval();
   const std::int64_t B = n_traj_;
-  const Tensor R_ae = model->encode(frames_.flatten(0, 1)).view({B, n_frames, 3, 3});
+  const Tensor R_all = model->encode(frames_.flatten(0, 1)).view({B, loaded, 3, 3});
+  const Tensor R_ae = R_all.narrow(1, 0, n_frames);
+  const Tensor truth_short = truth_.narrow(1, 0, n_frames);
   const Tensor R_pred = model->predict(R_ae.select(1, 0), R_ae.select(1, 1), H + 1).inertial_R_body.narrow(1, 1, H);
   const Tensor pred = model->decode(R_pred.flatten(0, 1)).clamp(0.0, 1.0).view_as(target);
-  const Tensor recon = model->decode(R_ae.flatten(0, 1)).clamp(0.0, 1.0).view_as(frames_);
+  const Tensor recon = model->decode(R_ae.flatten(0, 1)).clamp(0.0, 1.0).view_as(frames);
   out["pred_mse_x1e3"] = 1e3 * (pred - target).pow(2).mean().item<double>();
-  out["ae_mse_x1e3"] = 1e3 * (recon - frames_).pow(2).mean().item<double>();
+  out["ae_mse_x1e3"] = 1e3 * (recon - frames).pow(2).mean().item<double>();
   if (decoder_ceiling_) {
-    const Tensor from_truth = model->decode(truth_.to(frames_.device()).to(torch::kFloat32).flatten(0, 1)).clamp(0.0, 1.0);
-    out["decoder_ceiling_mse_x1e3"] = 1e3 * (from_truth.view_as(frames_) - frames_).pow(2).mean().item<double>();
+    const Tensor from_truth = model->decode(truth_short.to(frames.device()).to(torch::kFloat32).flatten(0, 1)).clamp(0.0, 1.0);
+    out["decoder_ceiling_mse_x1e3"] = 1e3 * (from_truth.view_as(frames) - frames).pow(2).mean().item<double>();
   }
 
   // Attitudes: one alignment for the subset, then one per trajectory.
-  const std::vector<Eigen::Matrix3d> latent = to_matrices(R_ae), truth = to_matrices(truth_);
+  const std::vector<Eigen::Matrix3d> latent = to_matrices(R_ae), truth = to_matrices(truth_short);
   const rbd::host::AttitudeAlignment global = rbd::host::align_attitudes(latent, truth);
   out["att_enc_mean_deg"] = global.mean_rad * kRadToDeg;
   out["att_enc_median_deg"] = global.median_rad * kRadToDeg;
@@ -143,14 +163,24 @@ json CurveProbe::measure(SequenceModel* model, HgnModel* hgn) const {
   }
   out["att_enc_traj_mean_deg"] = mean_of(per_traj) * kRadToDeg;
   out["att_enc_traj_median_deg"] = median_of(per_traj) * kRadToDeg;
-  std::vector<Eigen::Matrix3d> truth_pred;
-  for (std::int64_t b = 0; b < B; ++b)
-    for (std::int64_t t = 2; t < n_frames; ++t) truth_pred.push_back(truth[static_cast<std::size_t>(b * n_frames + t)]);
-  const std::vector<double> pred_err = degrees(rbd::host::aligned_angle_errors(global, to_matrices(R_pred), truth_pred));
-  out["att_pred_mean_deg"] = mean_of(pred_err);
-  std::vector<double> last_err;
-  for (std::int64_t b = 0; b < B; ++b) last_err.push_back(pred_err[static_cast<std::size_t>(b * H + H - 1)]);
-  out["att_pred_last_deg"] = mean_of(last_err);
+  const auto add_prediction = [&](const std::string& prefix, const Tensor& R, const std::vector<Eigen::Matrix3d>& truth_pred) {
+    const std::vector<double> err = degrees(rbd::host::aligned_angle_errors(global, to_matrices(R), truth_pred));
+    out[prefix + "_mean_deg"] = mean_of(err);
+    std::vector<double> last_err;
+    for (std::int64_t b = 0; b < B; ++b) last_err.push_back(err[static_cast<std::size_t>(b * H + H - 1)]);
+    out[prefix + "_last_deg"] = mean_of(last_err);
+  };
+  add_prediction("att_pred", R_pred, frames_of(truth, B, n_frames, 2, H));
+  if (fit_frames_ > 0 && model->kind() == ModelKind::kSo3) {
+    // The same horizon after a state fitted to frames 0 .. N-1 (fit_state).
+    const std::int64_t N = fit_frames_;
+    const Tensor R_fit = predict_after_fit(*model, R_all.narrow(1, 0, N), H);  // frames N .. N+H-1
+    add_prediction("att_pred_fit", R_fit, frames_of(to_matrices(truth_), B, loaded, N, H));
+    const Tensor pred_fit = model->decode(R_fit.flatten(0, 1).to(frames.dtype())).clamp(0.0, 1.0);
+    out["pred_fit_mse_x1e3"] = 1e3 * (pred_fit.view({B, H, 3, frames.size(3), frames.size(4)}) - frames_.narrow(1, N, H)).pow(2).mean().item<double>();
+    out["hold_fit_mse_x1e3"] = hold_fit_mse_x1e3_;
+    out["fit_observed_frames"] = N;
+  }
 
   const Tensor J = model->inertia();
   if (J.defined()) {

@@ -49,10 +49,18 @@ std::vector<Eigen::Matrix3d> to_matrices(const torch::Tensor& R);
 //   ae_mse_x1e3, pred_mse_x1e3       autoencoder and predicted-frame pixel MSE
 //                                    over t = 2 .. horizon+1;
 //   hold_mse_x1e3                    holding frame 1 (a reference, constant).
+//   att_pred_fit_{mean,last}_deg,    the same horizon, frames N .. N+horizon-1,
+//   pred_fit_mse_x1e3                predicted from the state fitted to frames
+//                                    0 .. N-1 (models.h fit_state), N =
+//                                    fit_observed_frames = kFitObservedFrames
+//                                    (so3, when the dataset has the frames);
+//   hold_fit_mse_x1e3                holding frame N-1 over those frames.
 //   decoder_ceiling_mse_x1e3         decode(true attitude) vs the frames, for a
 //                                    supervised-decoder ceiling only (its latent
 //                                    frame is the truth's by construction).
 // hgn has no rotation latent: only pred_mse_x1e3 and hold_mse_x1e3.
+constexpr std::int64_t kFitObservedFrames = 20;
+
 class CurveProbe {
  public:
   CurveProbe(const Dataset& data, const std::vector<std::int64_t>& trajectories, std::int64_t horizon,
@@ -65,10 +73,11 @@ class CurveProbe {
  private:
   std::int64_t n_traj_ = 0, horizon_ = 0;
   bool decoder_ceiling_ = false;
-  torch::Tensor frames_;                 // (n, horizon+2, 3, 28, 28)
-  torch::Tensor truth_;                  // (n, horizon+2, 3, 3) float64, CPU
+  std::int64_t fit_frames_ = 0;          // N of the fitted prediction; 0: none
+  torch::Tensor frames_;                 // (n, max(horizon+2, N+horizon), 3, 28, 28)
+  torch::Tensor truth_;                  // (n, the same, 3, 3) float64, CPU
   std::array<double, 9> J_true_{};
-  double hold_mse_x1e3_ = 0.0;
+  double hold_mse_x1e3_ = 0.0, hold_fit_mse_x1e3_ = 0.0;
 };
 
 // The first min(n, max_count) of `trajectories`, spread evenly over the list.

@@ -321,12 +321,17 @@ namespace {
 // the torque-free motion that starts at R_first turned by the small body
 // rotation delta (quaternion (1, delta/2), normalised) with the body angular
 // velocity w / frame_dt (w: the rotation per frame), under J.
+// The fit's initial attitude: q_first turned by theta's delta.
+Tensor fit_initial_attitude(const Tensor& theta, const Tensor& q_first) {
+  const Tensor delta = theta.narrow(-1, 0, 3);
+  const Tensor q_delta = torch::cat({torch::ones_like(delta.narrow(-1, 0, 1)), 0.5 * delta}, -1);
+  return quat_mul(q_first, q_delta / q_delta.norm(2, -1, true));
+}
+
 Tensor fit_trajectory(const Tensor& theta, const Tensor& q_first, const Tensor& J, const Tensor& J_inv,
                       double frame_dt, std::int64_t substeps, std::int64_t L) {
-  const Tensor delta = theta.narrow(-1, 0, 3), w = theta.narrow(-1, 3, 3);
-  const Tensor q_delta = torch::cat({torch::ones_like(delta.narrow(-1, 0, 1)), 0.5 * delta}, -1);
-  const Tensor q0 = quat_mul(q_first, q_delta / q_delta.norm(2, -1, true));
-  const Tensor pi0 = momentum_from_angular_velocity(w / frame_dt, J);
+  const Tensor q0 = fit_initial_attitude(theta, q_first);
+  const Tensor pi0 = momentum_from_angular_velocity(theta.narrow(-1, 3, 3) / frame_dt, J);
   const RigidBodyTensors states = rollout({q0, pi0}, J_inv, frame_dt, substeps, L - 1);
   return torch::cat({quat_to_matrix(q0).unsqueeze(1), quat_to_matrix(states.inertial_q_body)}, 1);
 }
@@ -418,13 +423,25 @@ std::pair<Tensor, Tensor> fit_starts(const Tensor& R, const FitProblem& p, std::
   return {torch::stack(q_first, 1), torch::cat({torch::zeros({B, n, 3}, w.options()), w}, -1)};
 }
 
+// The best of `starts` fits per window of R (B, L, 3, 3), double, no
+// gradient: (theta (B, 6), q_first (B, 4)) as fit_trajectory takes them.
+std::pair<Tensor, Tensor> best_fit(const Tensor& R, const FitProblem& p, std::int64_t starts) {
+  const std::int64_t B = R.size(0);
+  const auto [q_starts, theta_starts] = fit_starts(R, p, starts);  // (B, n, 4), (B, n, 6)
+  const Tensor target = R.flatten(1).repeat_interleave(starts, 0);  // (B n, 9 L)
+  const auto [fitted, cost] = fit_levenberg_marquardt(theta_starts.flatten(0, 1), target, q_starts.flatten(0, 1), p);
+  const Tensor best = cost.view({B, starts}).argmin(1).view({B, 1, 1});
+  return {fitted.view({B, starts, 6}).gather(1, best.expand({B, 1, 6})).squeeze(1),
+          q_starts.gather(1, best.expand({B, 1, 4})).squeeze(1)};
+}
+
 }  // namespace
 
 Tensor fit_loss(SequenceModel& model, const Tensor& R_ae, std::int64_t stride, double robust_scale,
                 std::int64_t starts, bool per_motion) {
   TORCH_CHECK(robust_scale >= 0.0, "fit_loss: robust_scale must be >= 0");
   TORCH_CHECK(starts >= 1, "fit_loss: starts must be >= 1");
-  const std::int64_t B = R_ae.size(0), L = R_ae.size(1);
+  const std::int64_t L = R_ae.size(1);
   const Tensor J = model.inertia();
   const Tensor J_inv = torch::inverse(J);
   const double frame_dt = model.dt() * static_cast<double>(stride);
@@ -434,13 +451,9 @@ Tensor fit_loss(SequenceModel& model, const Tensor& R_ae, std::int64_t stride, d
     torch::NoGradGuard no_grad;
     const auto f64 = torch::kFloat64;
     const FitProblem p{J.detach().to(f64), J_inv.detach().to(f64), frame_dt, substeps, L, robust_scale};
-    const Tensor R = R_ae.detach().to(f64);
-    const auto [q_starts, theta_starts] = fit_starts(R, p, starts);  // (B, n, 4), (B, n, 6)
-    const Tensor target = R.flatten(1).repeat_interleave(starts, 0);  // (B n, 9 L)
-    const auto [fitted, cost] = fit_levenberg_marquardt(theta_starts.flatten(0, 1), target, q_starts.flatten(0, 1), p);
-    const Tensor best = cost.view({B, starts}).argmin(1).view({B, 1, 1});
-    theta = fitted.view({B, starts, 6}).gather(1, best.expand({B, 1, 6})).squeeze(1).to(R_ae.dtype());
-    q_first = q_starts.gather(1, best.expand({B, 1, 4})).squeeze(1).to(R_ae.dtype());
+    const auto [fitted, q] = best_fit(R_ae.detach().to(f64), p, starts);
+    theta = fitted.to(R_ae.dtype());
+    q_first = q.to(R_ae.dtype());
   }
   // theta minimises the cost, so the gradient of the fitted cost is that of
   // this expression with theta held (the envelope theorem): it reaches the
@@ -453,6 +466,30 @@ Tensor fit_loss(SequenceModel& model, const Tensor& R_ae, std::int64_t stride, d
   const Tensor motion = (R_ae.narrow(1, 1, L - 1) - R_ae.narrow(1, 0, L - 1)).pow(2).sum({-2, -1}).mean(-1);  // (B)
   constexpr double kTiny = 1e-6;  // a window at rest
   return (cost.mean(-1) / (motion + kTiny)).mean();
+}
+
+RigidBodyTensors fit_state(SequenceModel& model, const Tensor& R_obs, std::int64_t starts) {
+  TORCH_CHECK(model.kind() == ModelKind::kSo3, "fit_state: the so3 model only");
+  TORCH_CHECK(R_obs.dim() == 4 && R_obs.size(1) >= 3, "fit_state: expected (B, N >= 3, 3, 3), got ", R_obs.sizes());
+  TORCH_CHECK(starts >= 1 && starts <= 16, "fit_state: starts must be in [1, 16]");
+  torch::NoGradGuard no_grad;
+  const auto f64 = torch::kFloat64;
+  const Tensor J = model.inertia().detach().to(f64);
+  const Tensor J_inv = torch::inverse(J);
+  const FitProblem p{J, J_inv, model.dt(), model.substeps(), R_obs.size(1), 0.0};
+  const auto [theta, q_first] = best_fit(R_obs.detach().to(f64), p, starts);
+  const Tensor pi0 = momentum_from_angular_velocity(theta.narrow(-1, 3, 3) / model.dt(), J);
+  return {fit_initial_attitude(theta, q_first).to(R_obs.dtype()), pi0.to(R_obs.dtype())};
+}
+
+Tensor predict_after_fit(SequenceModel& model, const Tensor& R_obs, std::int64_t n_steps, std::int64_t starts) {
+  TORCH_CHECK(n_steps >= 1, "predict_after_fit: n_steps must be >= 1");
+  torch::NoGradGuard no_grad;
+  const RigidBodyTensors s0 = fit_state(model, R_obs, starts);
+  const std::int64_t N = R_obs.size(1);
+  const Tensor J_inv = torch::inverse(model.inertia().detach().to(s0.pi_body.dtype()));
+  const RigidBodyTensors states = rollout(s0, J_inv, model.dt(), model.substeps(), N - 1 + n_steps);
+  return quat_to_matrix(states.inertial_q_body.narrow(1, N - 1, n_steps));
 }
 
 LossTerms compute_losses(SequenceModel& model, const Tensor& all_frames, const LossWeights& weights, bool report_unused,
@@ -479,7 +516,10 @@ LossTerms compute_losses(SequenceModel& model, const Tensor& all_frames, const L
   const Tensor unused = torch::zeros({}, windows.options());
   t.ae = !report_unused && weights.ae == 0.0
              ? unused
-             : term(weights.ae, [&] { return (model.decode(R_ae.flatten(0, 1)) - frames).pow(2).mean(); });
+             : term(weights.ae, [&] {
+                 const Tensor R = weights.ae_decoder_only ? R_ae.detach() : R_ae;
+                 return (model.decode(R.flatten(0, 1)) - frames).pow(2).mean();
+               });
   t.dyn = !report_unused && weights.dyn == 0.0 ? unused : term(weights.dyn, [&] {
     return (model.decode(dyn.inertial_R_body.flatten(0, 1)) - targets_dyn.flatten(0, 1)).pow(2).mean();
   });

@@ -18,6 +18,8 @@
 #include <memory>
 #include <string>
 
+#include "so3_torch.h"
+
 namespace rbd::trainer {
 
 enum class ModelKind { kSo3, kLstm, kNode, kHgn };
@@ -148,6 +150,10 @@ struct LossWeights {
   std::int64_t fit_starts = 1;
   // The fit term per unit of each window's motion (fit_loss per_motion).
   bool fit_per_motion = false;
+  // The ae term trains the decoder only: decode(R_ae) with R_ae detached, so
+  // that a decoder learns the encoder's chart without pulling the encoder
+  // off it (reconstruction alone does not identify the attitude).
+  bool ae_decoder_only = false;
 };
 
 struct LossTerms {
@@ -233,6 +239,18 @@ constexpr int kFitIterations = 8;  // Levenberg-Marquardt steps
 // less than the body does not fit better for it.
 torch::Tensor fit_loss(SequenceModel& model, const torch::Tensor& R_ae, std::int64_t stride = 1,
                        double robust_scale = 0.0, std::int64_t starts = 1, bool per_motion = false);
+
+// The state at frame 0 of the torque-free trajectory under the model's J
+// that best fits the encoded attitudes R_obs (B, N, 3, 3), N >= 3, of frames
+// dt apart: the fit term's Levenberg-Marquardt fit (least squares, `starts`
+// starts, in double), without gradient (so3). A state from N frames averages
+// the encoder's error over them, where predict's two-frame momentum carries
+// the error of one difference.
+RigidBodyTensors fit_state(SequenceModel& model, const torch::Tensor& R_obs, std::int64_t starts = 4);
+// The latent rotations of frames N .. N + n_steps - 1 (B, n_steps, 3, 3)
+// rolled out from fit_state(R_obs) of frames 0 .. N-1, without gradient.
+torch::Tensor predict_after_fit(SequenceModel& model, const torch::Tensor& R_obs, std::int64_t n_steps,
+                                std::int64_t starts = 4);
 
 // R_z(phi), (N) -> (N, 3, 3).
 torch::Tensor rotation_about_z(const torch::Tensor& phi);

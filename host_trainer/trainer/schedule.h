@@ -21,6 +21,9 @@
 //               fit_loss; default 1)
 //   fit_norm=1  the fit term per unit of each window's motion (models.h
 //               fit_loss per_motion; default 0)
+//   ae_hold=1   the ae term trains the decoder only: its gradient does not
+//               reach the encoder (models.h LossWeights::ae_decoder_only;
+//               default 0)
 //   ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit, chart
 //               loss weights (default 0)
 #pragma once
@@ -44,6 +47,7 @@ struct Stage {
   double fit_robust_scale = 0.0;    // 0: least squares
   std::int64_t fit_starts = 1;      // the fit's starts per window
   bool fit_per_motion = false;      // the fit term per unit of motion
+  bool ae_decoder_only = false;     // ae trains the decoder only
   double lr = 0.0;                  // 0: the run's --lr
   StageWeights weights;
 };

@@ -535,6 +535,7 @@ LossWeights stage_loss_weights(const Stage& st) {
   w.fit_robust_scale = st.fit_robust_scale;
   w.fit_starts = st.fit_starts;
   w.fit_per_motion = st.fit_per_motion;
+  w.ae_decoder_only = st.ae_decoder_only;
   return w;
 }
 

@@ -20,6 +20,7 @@
 #include <tuple>
 #include <vector>
 
+#include "learning_curve.h"
 #include "models.h"
 #include "npy.h"
 #include "schedule.h"
@@ -392,6 +393,60 @@ TEST(Fit, PerUnitOfMotionALatentThatMovesLessDoesNotFitBetter) {
   EXPECT_TRUE(torch::isfinite(rest.grad()).all().item<bool>());
 }
 
+TEST(FitState, PredictsFromNNoisyFramesBetterThanFromTwoAndExactlyFromCleanOnes) {
+  torch::manual_seed(3);
+  auto model = tr::make_model(tr::ModelKind::kSo3, 1e-3, 1);
+  const std::int64_t N = 12, H = 20;
+  const torch::Tensor clean = consistent_window(*model, N + H);  // frames 0 .. N+H-1
+  const torch::Tensor future = clean.narrow(1, N, H);
+  auto error = [&](const torch::Tensor& R) { return (R - future).pow(2).sum({-2, -1}).mean().item<double>(); };
+  // From clean frames: the state of frame 0 and the frames after the N seen.
+  const tr::RigidBodyTensors s0 = tr::fit_state(*model, clean.narrow(1, 0, N));
+  EXPECT_LT((tr::quat_to_matrix(s0.inertial_q_body) - clean.select(1, 0)).abs().max().item<double>(), 1e-4);
+  EXPECT_LT(error(tr::predict_after_fit(*model, clean.narrow(1, 0, N), H)), 1e-6);
+  // Every seen frame off by a random rotation of about 3 degrees.
+  torch::manual_seed(23);
+  const torch::Tensor noisy = clean.narrow(1, 0, N).matmul(exp_rotation(0.05 * torch::randn({1, N, 3})));
+  const double fitted = error(tr::predict_after_fit(*model, noisy, H));
+  const torch::Tensor two = model->predict(noisy.select(1, N - 2), noisy.select(1, N - 1), H).inertial_R_body;
+  const double two_frame = error(two);
+  std::printf("prediction error after %lld noisy frames: fitted %.4f, from the last two %.4f\n",
+              static_cast<long long>(N), fitted, two_frame);
+  EXPECT_LT(fitted, 0.2 * two_frame);
+  EXPECT_THROW(tr::fit_state(*model, clean.narrow(1, 0, 2)), c10::Error);
+  auto lstm = tr::make_model(tr::ModelKind::kLstm, 1e-3, 1);
+  EXPECT_THROW(tr::fit_state(*lstm, clean.narrow(1, 0, N)), c10::Error);
+}
+
+TEST(AeHold, TrainsTheDecoderAndLeavesTheEncoderAlone) {
+  torch::manual_seed(12);
+  auto model = tr::make_model(tr::ModelKind::kSo3, 1e-3, 1);
+  const torch::Tensor windows = torch::rand({2, 4, 3, 28, 28});
+  auto grads = [&](bool hold) {
+    model->zero_grad();
+    tr::LossWeights w{1.0, 0.0, 0.0, 0.0};
+    w.ae_decoder_only = hold;
+    tr::compute_losses(*model, windows, w).total.backward();
+    double encoder = 0.0, decoder = 0.0;
+    for (const auto& p : model->named_parameters()) {
+      if (!p.value().grad().defined()) continue;
+      const double g = p.value().grad().abs().sum().item<double>();
+      if (p.key().rfind("encoder.", 0) == 0) encoder += g;
+      if (p.key().rfind("decoder.", 0) == 0) decoder += g;
+    }
+    return std::make_pair(encoder, decoder);
+  };
+  const auto [enc_free, dec_free] = grads(false);
+  const auto [enc_held, dec_held] = grads(true);
+  EXPECT_GT(enc_free, 0.0);
+  EXPECT_EQ(enc_held, 0.0);
+  EXPECT_GT(dec_held, 0.0);
+  EXPECT_NEAR(dec_held, dec_free, 1e-6 * dec_free);  // the decoder's gradient is the same
+  EXPECT_TRUE(tr::parse_schedule("ae=1,ae_hold=1", 9)[0].ae_decoder_only);
+  EXPECT_FALSE(tr::parse_schedule("ae=1", 9)[0].ae_decoder_only);
+  EXPECT_THROW(tr::parse_schedule("ae=1,ae_hold=2", 9), std::runtime_error);
+}
+
 TEST(FrameStride, IsEverySthFrameAtTheTimeStepSdt) {
   // A model at dt given every 3rd frame with stride 3 must compute what a
   // model at 3 dt (3 substeps: the same RK4 step) computes on those frames.
@@ -489,6 +544,7 @@ TEST_F(LearningRuns, WritesALearningCurveAndTrimsItOnResume) {
     EXPECT_LE(j.at("att_enc_traj_mean_deg").get<double>(), a + 1e-9)
         << "an alignment fitted per trajectory can only fit better than one for all";
     EXPECT_LE(j.at("J_m0").get<double>(), j.at("J_m1").get<double>());
+    EXPECT_FALSE(j.contains("att_pred_fit_mean_deg")) << "16 frames hold no 20 seen and 14 predicted";
   }
   EXPECT_EQ(lines.front().at("windows_seen").get<std::int64_t>(), 0);
   EXPECT_EQ(lines.back().at("windows_seen").get<std::int64_t>(), 2 * windows_per_epoch);
@@ -552,6 +608,33 @@ std::map<std::string, std::vector<float>> train_and_read(tr::TrainOptions o) {
     }
   }
   return out;
+}
+
+TEST_F(LearningRuns, TheCurveScoresThePredictionAfterAFitWhenTheTrajectoriesAreLongEnough) {
+  rbd_test::TinyDataset spec;
+  spec.n = 10;
+  spec.steps = 34;  // 35 frames: 20 seen + a horizon of 15
+  const std::string data = root_ + "/data";
+  rbd_test::write_tiny_dataset(data, spec);
+  tr::TrainOptions o = options(data, root_ + "/run");
+  o.epochs = 1;
+  o.batch = 16;
+  o.seq_len = 4;
+  o.curve_horizon = 15;
+  tr::run_training(o);
+  const auto lines = curve_lines(o.out_dir);
+  ASSERT_GE(lines.size(), 1u);
+  const nlohmann::json& j = lines.front();
+  for (const char* key : {"att_pred_fit_mean_deg", "att_pred_fit_last_deg", "pred_fit_mse_x1e3", "hold_fit_mse_x1e3"}) {
+    ASSERT_TRUE(j.contains(key)) << key << " in " << j.dump();
+    EXPECT_TRUE(std::isfinite(j.at(key).get<double>())) << key;
+  }
+  EXPECT_EQ(j.at("fit_observed_frames").get<int>(), tr::kFitObservedFrames);
+  EXPECT_EQ(j.at("horizon").get<int>(), 15);
+  const double a = j.at("att_pred_fit_mean_deg").get<double>();
+  EXPECT_TRUE(a >= 0.0 && a <= 180.0) << a;
+  EXPECT_GT(j.at("hold_fit_mse_x1e3").get<double>(), 0.0);
+  EXPECT_NE(j.at("hold_fit_mse_x1e3").get<double>(), j.at("hold_mse_x1e3").get<double>()) << "frame 19 held, not frame 1";
 }
 
 TEST_F(LearningRuns, NoGroundTruthReachesTrainingButTheDiagnosticUsesIt) {
