@@ -16,6 +16,7 @@ add_library(rbd_runtime STATIC
   src/linalg.cpp
   src/so3.cpp
   src/dynamics.cpp
+  src/state_fit.cpp
   src/model.cpp
   src/network.cpp
   src/predictor.cpp

@@ -195,6 +195,31 @@ Status Predictor::estimate_state(const std::uint8_t* frame_t, const std::uint8_t
   return Status::kOk;
 }
 
+Status Predictor::estimate_state_fitted(const Mat3* inertial_R_body, std::uint32_t n_frames, EstimatedState* state,
+                                        StateFit* fit) const noexcept {
+  if (model_ == nullptr) {
+    return Status::kNotInitialised;
+  }
+  if (state == nullptr) {
+    return Status::kInvalidArgument;
+  }
+  StateFit f{};
+  const Status st = fit_state(inertial_R_body, n_frames, model_->inertia, model_->integrator, &f);
+  if (!ok(st)) {
+    return st;
+  }
+  EstimatedState s{};
+  s.inertial_q_body = f.last.inertial_q_body;
+  s.inertial_R_body = quat_to_matrix(s.inertial_q_body);
+  s.pi_body = f.last.pi_body;
+  s.omega_body = body_angular_velocity_from_momentum(s.pi_body, model_->inertia.J_inv);
+  *state = s;
+  if (fit != nullptr) {
+    *fit = f;
+  }
+  return Status::kOk;
+}
+
 Status Predictor::rollout(const RigidBodyState& initial, std::uint32_t n_steps, RigidBodyState* out,
                           std::uint32_t capacity) const noexcept {
   if (model_ == nullptr) {

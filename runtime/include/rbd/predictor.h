@@ -19,12 +19,13 @@
 
 #include "rbd/dynamics.h"
 #include "rbd/model.h"
+#include "rbd/state_fit.h"
 
 namespace rbd {
 
 struct EstimatedState {
   Mat3 inertial_R_body;  // attitude at frame t (latent body frame -> camera/inertial frame)
-  Quat inertial_q_body;  // the same, Shepperd's method, w >= 0
+  Quat inertial_q_body;  // the same (estimate_state: Shepperd's method, w >= 0)
   Vec3 omega_body;       // body angular velocity from frames t and t+1
   Vec3 pi_body;          // J omega_body
   RigidBodyState state() const noexcept { return {inertial_q_body, pi_body}; }
@@ -45,6 +46,17 @@ class Predictor {
   // Identical frames give omega = 0 exactly.
   Status estimate_state(const std::uint8_t* frame_t, const std::uint8_t* frame_t1, std::size_t image_bytes,
                         EstimatedState* state) noexcept;
+
+  // From n_frames >= 3 attitudes of consecutive frames (encode()'s, oldest
+  // first): the torque-free trajectory under the model's J that best fits
+  // them (rbd/state_fit.h), as the state at the last frame, so that
+  // rollout(state->state(), ...) predicts the frames after it.
+  // inertial_R_body is R(q) of the fitted attitude, omega_body = J^-1 pi.
+  // The fit averages the encoder's error over the frames, where
+  // estimate_state takes the rate from one difference. `fit` (optional)
+  // gets the whole fit. Statuses: those of fit_state, kNotInitialised.
+  Status estimate_state_fitted(const Mat3* inertial_R_body, std::uint32_t n_frames, EstimatedState* state,
+                               StateFit* fit = nullptr) const noexcept;
 
   // RK4 with the model's J^-1, dt and sub-steps; out[i] is frame t + 1 + i.
   Status rollout(const RigidBodyState& initial, std::uint32_t n_steps, RigidBodyState* out,

@@ -1,0 +1,243 @@
+#include "rbd/state_fit.h"
+
+#include "rbd/detmath.h"
+#include "rbd/limits.h"
+#include "rbd/so3.h"
+
+namespace rbd {
+namespace {
+
+constexpr int kParams = 6;                  // small body rotation of frame 0 (3), rotation per frame (3)
+constexpr float kProbe = 1.0f / 1024.0f;    // forward-difference step of each parameter (exact in binary)
+
+struct Params {
+  float p[kParams];
+};
+
+// The cost, the Gauss-Newton matrix J^T J and the gradient J^T r at one
+// parameter vector, and the trajectory's state at the last frame.
+struct Linearisation {
+  float cost;
+  float H[kParams][kParams];
+  float g[kParams];
+  RigidBodyState first, last;
+};
+
+struct Problem {
+  const Mat3* R_obs;
+  std::uint32_t n;
+  const Inertia* inertia;
+  IntegratorConfig config;
+  Quat q_first;
+};
+
+// The initial state of the trajectory of parameters th: q_first turned by the
+// body rotation (1, delta / 2) normalised, Pi = J (w / dt).
+Status state_of(const Problem& pb, const Params& th, RigidBodyState* s) noexcept {
+  const Quat q_delta{1.0f, 0.5f * th.p[0], 0.5f * th.p[1], 0.5f * th.p[2]};
+  Quat q_unit{};
+  Status st = quat_normalize(q_delta, &q_unit);
+  if (ok(st)) {
+    st = quat_normalize(quat_mul(pb.q_first, q_unit), &s->inertial_q_body);
+  }
+  const Vec3 omega_body{th.p[3] / pb.config.dt, th.p[4] / pb.config.dt, th.p[5] / pb.config.dt};
+  s->pi_body = body_momentum_from_angular_velocity(omega_body, pb.inertia->J);
+  return st;
+}
+
+// R(q) - R_obs, row-major, 9 numbers.
+void residual(const Quat& q, const Mat3& R_obs, float r[9]) noexcept {
+  const Mat3 R = quat_to_matrix(q);
+  for (int a = 0; a < 3; ++a) {
+    for (int b = 0; b < 3; ++b) {
+      r[3 * a + b] = R.m[a][b] - R_obs.m[a][b];
+    }
+  }
+}
+
+// One output step of rollout(): config.substeps RK4 steps of dt / substeps.
+Status advance(const Problem& pb, RigidBodyState* s) noexcept {
+  const float h = pb.config.dt / static_cast<float>(pb.config.substeps);
+  for (std::uint32_t k = 0; k < pb.config.substeps; ++k) {
+    const Status st = rk4_step(*s, pb.inertia->J_inv, h, s);
+    if (!ok(st)) {
+      return st;
+    }
+  }
+  return Status::kOk;
+}
+
+// The trajectory of th and of its 6 probes th + kProbe e_j, frame by frame in
+// lock step, so that each frame's Jacobian rows are used and forgotten.
+Status linearise(const Problem& pb, const Params& th, Linearisation* out) noexcept {
+  RigidBodyState s[kParams + 1];
+  for (int j = 0; j <= kParams; ++j) {
+    Params probe = th;
+    if (j > 0) {
+      probe.p[j - 1] = probe.p[j - 1] + kProbe;
+    }
+    const Status st = state_of(pb, probe, &s[j]);
+    if (!ok(st)) {
+      return st;
+    }
+  }
+  Linearisation L{};
+  L.first = s[0];
+  for (std::uint32_t i = 0; i < pb.n; ++i) {
+    if (i > 0) {
+      for (int j = 0; j <= kParams; ++j) {
+        const Status st = advance(pb, &s[j]);
+        if (!ok(st)) {
+          return st;
+        }
+      }
+    }
+    float r[kParams + 1][9];
+    for (int j = 0; j <= kParams; ++j) {
+      residual(s[j].inertial_q_body, pb.R_obs[i], r[j]);
+    }
+    for (int e = 0; e < 9; ++e) {
+      float col[kParams];
+      for (int j = 0; j < kParams; ++j) {
+        col[j] = (r[j + 1][e] - r[0][e]) / kProbe;
+      }
+      L.cost = L.cost + r[0][e] * r[0][e];
+      for (int a = 0; a < kParams; ++a) {
+        L.g[a] = L.g[a] + col[a] * r[0][e];
+        for (int b = 0; b < kParams; ++b) {
+          L.H[a][b] = L.H[a][b] + col[a] * col[b];
+        }
+      }
+    }
+  }
+  L.last = s[0];
+  if (!detmath::is_finite(L.cost)) {
+    return Status::kNotFinite;
+  }
+  *out = L;
+  return Status::kOk;
+}
+
+// Solves (H + lambda diag(H)) x = -g by Cholesky; false where the damped
+// matrix is not positive definite (the step is then not taken).
+bool damped_step(const Linearisation& L, float lambda, Params* x) noexcept {
+  float A[kParams][kParams];
+  for (int a = 0; a < kParams; ++a) {
+    for (int b = 0; b < kParams; ++b) {
+      A[a][b] = L.H[a][b];
+    }
+    A[a][a] = A[a][a] + lambda * (L.H[a][a] + 1e-9f);
+  }
+  // A = C C^T, C lower triangular, in place.
+  for (int j = 0; j < kParams; ++j) {
+    float d = A[j][j];
+    for (int k = 0; k < j; ++k) {
+      d = d - A[j][k] * A[j][k];
+    }
+    if (!(d > 0.0f) || !detmath::is_finite(d)) {
+      return false;
+    }
+    A[j][j] = detmath::sqrt(d);
+    for (int i = j + 1; i < kParams; ++i) {
+      float v = A[i][j];
+      for (int k = 0; k < j; ++k) {
+        v = v - A[i][k] * A[j][k];
+      }
+      A[i][j] = v / A[j][j];
+    }
+  }
+  float y[kParams];
+  for (int i = 0; i < kParams; ++i) {
+    float v = -L.g[i];
+    for (int k = 0; k < i; ++k) {
+      v = v - A[i][k] * y[k];
+    }
+    y[i] = v / A[i][i];
+  }
+  for (int i = kParams - 1; i >= 0; --i) {
+    float v = y[i];
+    for (int k = i + 1; k < kParams; ++k) {
+      v = v - A[k][i] * x->p[k];
+    }
+    x->p[i] = v / A[i][i];
+  }
+  for (int i = 0; i < kParams; ++i) {
+    if (!detmath::is_finite(x->p[i])) {
+      return false;
+    }
+  }
+  return true;
+}
+
+bool finite_matrix(const Mat3& R) noexcept {
+  for (int a = 0; a < 3; ++a) {
+    for (int b = 0; b < 3; ++b) {
+      if (!detmath::is_finite(R.m[a][b])) {
+        return false;
+      }
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
+Status fit_state(const Mat3* inertial_R_body, std::uint32_t n_frames, const Inertia& inertia,
+                 const IntegratorConfig& config, StateFit* fit) noexcept {
+  if (inertial_R_body == nullptr || fit == nullptr || n_frames < 3u || n_frames > kMaxFitFrames ||
+      config.substeps == 0u || config.substeps > kMaxSubsteps) {
+    return Status::kInvalidArgument;
+  }
+  if (!detmath::is_finite(config.dt) || !(config.dt > 0.0f)) {
+    return Status::kNonPositiveTimeStep;
+  }
+  for (std::uint32_t i = 0; i < n_frames; ++i) {
+    if (!finite_matrix(inertial_R_body[i])) {
+      return Status::kNotFinite;
+    }
+  }
+  Problem pb{inertial_R_body, n_frames, &inertia, config, {}};
+  Status st = shepperd_quaternion(inertial_R_body[0], &pb.q_first);
+  const std::uint32_t m = (n_frames - 1u) / 4u > 0u ? (n_frames - 1u) / 4u : 1u;
+  Vec3 chord{};
+  if (ok(st)) {
+    st = so3_log(matmul(transpose(inertial_R_body[0]), inertial_R_body[m]), &chord);
+  }
+  if (!ok(st)) {
+    return st;
+  }
+  const float per_frame = 1.0f / static_cast<float>(m);
+  Params theta{{0.0f, 0.0f, 0.0f, chord.x * per_frame, chord.y * per_frame, chord.z * per_frame}};
+  Linearisation L{};
+  st = linearise(pb, theta, &L);
+  if (!ok(st)) {
+    return st;
+  }
+  const float initial_cost = L.cost;
+  float lambda = 1e-3f;
+  for (std::uint32_t it = 0; it < kFitIterations; ++it) {
+    Params step{};
+    bool better = false;
+    if (damped_step(L, lambda, &step)) {
+      Params candidate = theta;
+      for (int j = 0; j < kParams; ++j) {
+        candidate.p[j] = candidate.p[j] + step.p[j];
+      }
+      Linearisation next{};
+      // A candidate whose rollout fails is a step not taken, not an error.
+      if (ok(linearise(pb, candidate, &next)) && next.cost < L.cost) {
+        theta = candidate;
+        L = next;
+        better = true;
+      }
+    }
+    lambda = better ? lambda * 0.3f : lambda * 10.0f;
+  }
+  fit->first = L.first;
+  fit->last = L.last;
+  fit->cost = L.cost;
+  fit->initial_cost = initial_cost;
+  return Status::kOk;
+}
+
+}  // namespace rbd

@@ -1,0 +1,171 @@
+// The state from N encoded frames (rbd/state_fit.h): a clean trajectory is
+// recovered, noisy frames predict better than the two-frame estimate, bad
+// arguments get statuses, and the result's bits are the same on every build
+// and target (the golden hash below).
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+#include <vector>
+
+#include "rbd/dynamics.h"
+#include "rbd/so3.h"
+#include "rbd/state_fit.h"
+#include "test_support.h"
+
+namespace {
+
+using rbd_test::rotation_angle_between;
+using rbd_test::to_eigen;
+
+constexpr double kRadToDeg = 57.29577951308232;
+
+// A prism-like body (principal moments 0.25 : 0.85 : 1, trace 1) turning
+// about 4 degrees per frame, the datasets' dt.
+struct Scene {
+  rbd::Inertia inertia{};
+  rbd::IntegratorConfig config{1e-3f, 2};
+  rbd::RigidBodyState initial{};
+  Scene() {
+    const float s = 1.0f / 2.1f;
+    const rbd::Mat3 J{{{0.25f * s, 0.0f, 0.0f}, {0.0f, 0.85f * s, 0.0f}, {0.0f, 0.0f, 1.0f * s}}};
+    EXPECT_EQ(rbd::make_inertia(J, &inertia), rbd::Status::kOk);
+    rbd::Quat q{};
+    EXPECT_EQ(rbd::quat_normalize({0.6f, -0.3f, 0.5f, 0.2f}, &q), rbd::Status::kOk);
+    initial = {q, rbd::body_momentum_from_angular_velocity({40.0f, -55.0f, 30.0f}, inertia.J)};
+  }
+  // Frames 0 .. n-1 of the motion.
+  std::vector<rbd::RigidBodyState> states(std::uint32_t n) const {
+    std::vector<rbd::RigidBodyState> out(n);
+    out[0] = initial;
+    EXPECT_EQ(rbd::rollout(initial, inertia, config, n - 1, out.data() + 1, n - 1), rbd::Status::kOk);
+    return out;
+  }
+};
+
+// A small rotation made of runtime arithmetic only (the same bits on every
+// target): (1, a, b, c) normalised, a, b, c in [-amp, amp] from an integer hash.
+rbd::Quat perturbation(std::uint32_t i, float amp) {
+  auto u = [](std::uint32_t x) {
+    x ^= x >> 16;
+    x *= 0x7feb352du;
+    x ^= x >> 15;
+    x *= 0x846ca68bu;
+    x ^= x >> 16;
+    return static_cast<float>(x % 2001u) / 1000.0f - 1.0f;  // [-1, 1]
+  };
+  rbd::Quat q{};
+  EXPECT_EQ(rbd::quat_normalize({1.0f, amp * u(3 * i + 1), amp * u(3 * i + 2), amp * u(3 * i + 3)}, &q), rbd::Status::kOk);
+  return q;
+}
+
+std::vector<rbd::Mat3> attitudes(const std::vector<rbd::RigidBodyState>& states, std::uint32_t n, float amp) {
+  std::vector<rbd::Mat3> R;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    R.push_back(rbd::quat_to_matrix(rbd::quat_mul(states[i].inertial_q_body, perturbation(i, amp))));
+  }
+  return R;
+}
+
+// Mean angle in degrees between the predicted and the true attitudes.
+double mean_error_deg(const std::vector<rbd::RigidBodyState>& predicted, const std::vector<rbd::RigidBodyState>& truth,
+                      std::uint32_t first) {
+  double sum = 0.0;
+  for (std::size_t i = 0; i < predicted.size(); ++i) {
+    sum += rotation_angle_between(to_eigen(rbd::quat_to_matrix(predicted[i].inertial_q_body)),
+                                  to_eigen(rbd::quat_to_matrix(truth[first + i].inertial_q_body)));
+  }
+  return kRadToDeg * sum / static_cast<double>(predicted.size());
+}
+
+TEST(StateFit, RecoversACleanTrajectory) {
+  const Scene scene;
+  const std::uint32_t n = 20;
+  const auto truth = scene.states(n);
+  const auto R = attitudes(truth, n, 0.0f);
+  rbd::StateFit fit{};
+  ASSERT_EQ(rbd::fit_state(R.data(), n, scene.inertia, scene.config, &fit), rbd::Status::kOk);
+  EXPECT_LT(fit.cost, 1e-8f);
+  EXPECT_LE(fit.cost, fit.initial_cost);
+  EXPECT_LT(rotation_angle_between(to_eigen(rbd::quat_to_matrix(fit.first.inertial_q_body)), to_eigen(R[0])), 1e-4);
+  EXPECT_LT(rotation_angle_between(to_eigen(rbd::quat_to_matrix(fit.last.inertial_q_body)), to_eigen(R[n - 1])), 1e-4);
+  const Eigen::Vector3d pi_true = to_eigen(scene.initial.pi_body), pi_fit = to_eigen(fit.first.pi_body);
+  EXPECT_LT((pi_fit - pi_true).norm(), 1e-3 * pi_true.norm());
+}
+
+TEST(StateFit, FromNoisyFramesPredictsFarBetterThanTheTwoFrameEstimate) {
+  const Scene scene;
+  const std::uint32_t n = 20, horizon = 30;
+  const auto truth = scene.states(n + horizon);
+  const auto R = attitudes(truth, n, 0.03f);  // up to about 6 degrees per frame
+  double noise = 0.0;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    noise += kRadToDeg * rotation_angle_between(to_eigen(R[i]), to_eigen(rbd::quat_to_matrix(truth[i].inertial_q_body)));
+  }
+  rbd::StateFit fit{};
+  ASSERT_EQ(rbd::fit_state(R.data(), n, scene.inertia, scene.config, &fit), rbd::Status::kOk);
+  EXPECT_LT(fit.cost, fit.initial_cost);
+  std::vector<rbd::RigidBodyState> from_fit(horizon), from_two(horizon);
+  ASSERT_EQ(rbd::rollout(fit.last, scene.inertia, scene.config, horizon, from_fit.data(), horizon), rbd::Status::kOk);
+  // The paper's estimate from the last two frames.
+  rbd::Vec3 omega{};
+  ASSERT_EQ(rbd::body_angular_velocity(R[n - 2], R[n - 1], scene.config.dt, &omega), rbd::Status::kOk);
+  rbd::Quat q_last{};
+  ASSERT_EQ(rbd::shepperd_quaternion(R[n - 1], &q_last), rbd::Status::kOk);
+  const rbd::RigidBodyState two{q_last, rbd::body_momentum_from_angular_velocity(omega, scene.inertia.J)};
+  ASSERT_EQ(rbd::rollout(two, scene.inertia, scene.config, horizon, from_two.data(), horizon), rbd::Status::kOk);
+  const double fitted = mean_error_deg(from_fit, truth, n), two_frame = mean_error_deg(from_two, truth, n);
+  std::printf("frames %.2f deg off on average; 30-step prediction: fitted %.2f deg, two-frame %.2f deg\n",
+              noise / n, fitted, two_frame);
+  EXPECT_LT(fitted, 0.25 * two_frame);
+  EXPECT_LT(fitted, noise / n);
+}
+
+TEST(StateFit, RefusesBadArgumentsWithStatuses) {
+  const Scene scene;
+  const auto truth = scene.states(5);
+  auto R = attitudes(truth, 5, 0.0f);
+  rbd::StateFit fit{};
+  EXPECT_EQ(rbd::fit_state(nullptr, 5, scene.inertia, scene.config, &fit), rbd::Status::kInvalidArgument);
+  EXPECT_EQ(rbd::fit_state(R.data(), 5, scene.inertia, scene.config, nullptr), rbd::Status::kInvalidArgument);
+  EXPECT_EQ(rbd::fit_state(R.data(), 2, scene.inertia, scene.config, &fit), rbd::Status::kInvalidArgument);
+  EXPECT_EQ(rbd::fit_state(R.data(), rbd::kMaxFitFrames + 1, scene.inertia, scene.config, &fit),
+            rbd::Status::kInvalidArgument);
+  EXPECT_EQ(rbd::fit_state(R.data(), 5, scene.inertia, {1e-3f, 0}, &fit), rbd::Status::kInvalidArgument);
+  EXPECT_EQ(rbd::fit_state(R.data(), 5, scene.inertia, {0.0f, 1}, &fit), rbd::Status::kNonPositiveTimeStep);
+  R[3].m[1][2] = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_EQ(rbd::fit_state(R.data(), 5, scene.inertia, scene.config, &fit), rbd::Status::kNotFinite);
+}
+
+// The golden bits: FNV-1a 64 of the fitted states' floats for fixed noisy
+// inputs, computed on x86-64 and required of every build and target. A change
+// of the fit's arithmetic changes it: regenerate with the reason in the commit.
+TEST(StateFit, GivesTheSameBitsOnEveryTarget) {
+  const Scene scene;
+  const std::uint32_t n = 24;
+  const auto R = attitudes(scene.states(n), n, 0.05f);
+  rbd::StateFit fit{};
+  ASSERT_EQ(rbd::fit_state(R.data(), n, scene.inertia, scene.config, &fit), rbd::Status::kOk);
+  const float values[] = {fit.first.inertial_q_body.w, fit.first.inertial_q_body.x, fit.first.inertial_q_body.y,
+                          fit.first.inertial_q_body.z, fit.first.pi_body.x,         fit.first.pi_body.y,
+                          fit.first.pi_body.z,         fit.last.inertial_q_body.w,  fit.last.inertial_q_body.x,
+                          fit.last.inertial_q_body.y,  fit.last.inertial_q_body.z,  fit.last.pi_body.x,
+                          fit.last.pi_body.y,          fit.last.pi_body.z,          fit.cost,
+                          fit.initial_cost};
+  std::uint64_t hash = 0xcbf29ce484222325ull;
+  for (float v : values) {
+    std::uint32_t bits = 0;
+    std::memcpy(&bits, &v, sizeof bits);
+    for (int b = 0; b < 4; ++b) {
+      hash ^= (bits >> (8 * b)) & 0xffu;
+      hash *= 0x100000001b3ull;
+    }
+  }
+  std::printf("fit hash 0x%016llx (cost %.9g from %.9g)\n", static_cast<unsigned long long>(hash), fit.cost,
+              fit.initial_cost);
+  EXPECT_EQ(hash, 0xd86731b295939232ull);
+}
+
+}  // namespace
