@@ -61,13 +61,15 @@ int main(int argc, char** argv) {
   CLI::App app{
       "Score a model in the flight runtime on a dataset: for each trajectory, frames 0 and 1 -> state ->\n"
       "frames 2 .. horizon+1 predicted autoregressively (RK4 with the model's J, then the decoder).\n"
+      "With --observe N >= 3, the state is fitted to frames 0 .. N-1 instead (estimate_state_fitted)\n"
+      "and frames N .. N+horizon-1 are predicted.\n"
       "Prints the pixel MSE x1e3 (mean over the predicted frames, then mean +- std over trajectories)\n"
       "and the attitude error of the predicted attitudes after aligning the latent frame to the true\n"
-      "one (fixed rotations fitted to the encoded frames 0 and 1 of all scored trajectories). For scale,\n"
-      "it also scores the naive prediction that holds frame 1 still."};
+      "one (fixed rotations fitted to the encoded frames 0 .. N-1 of all scored trajectories). For scale,\n"
+      "it also scores the naive prediction that holds the last seen frame still."};
   std::string model_path, dataset, json_path, strip_path, row_label, split_file, split_name = "test";
   std::int64_t trajectories = 0, strip_traj = 0;
-  std::uint32_t horizon = 30;
+  std::uint32_t horizon = 30, observe = 2;
   app.add_option("--model", model_path, "model file (.rbdm)")->required();
   app.add_option("--dataset", dataset, "dataset directory (images.npy, quat.npy)")->required();
   app.add_option("--split-file", split_file, "score the trajectories of a split: a run's split.json (rbd-train)");
@@ -79,6 +81,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--horizon", horizon, "predicted frames scored per trajectory")
       ->check(CLI::Range(1u, 10000u))
+      ->capture_default_str();
+  app.add_option("--observe", observe,
+                 "frames seen per trajectory: 2, the paper's two-frame estimate, or N >= 3, the state fitted to N frames")
+      ->check(CLI::Range(2u, rbd::kMaxFitFrames))
       ->capture_default_str();
   app.add_option("--strip", strip_path, "write a PNG strip (truth over prediction) of one trajectory");
   app.add_option("--strip-traj", strip_traj, "which scored trajectory --strip shows (0: the first)")
@@ -103,9 +109,10 @@ int main(int argc, char** argv) {
     const std::int64_t frames = images.shape()[1];
     const rbd::host::NpyFile quats(dataset + "/quat.npy");
     quats.require_shape({n, frames, 4});
-    if (frames < static_cast<std::int64_t>(horizon) + 2) {
+    if (frames < static_cast<std::int64_t>(horizon) + observe) {
       throw std::runtime_error(dataset + ": trajectories have " + std::to_string(frames) + " frames; --horizon " +
-                               std::to_string(horizon) + " needs " + std::to_string(horizon + 2));
+                               std::to_string(horizon) + " after --observe " + std::to_string(observe) + " needs " +
+                               std::to_string(horizon + observe));
     }
     std::vector<std::int64_t> scored;  // trajectory indices, in order
     if (split_file.empty()) {
@@ -154,29 +161,37 @@ int main(int argc, char** argv) {
     Image decoded(image_bytes);
     for (std::int64_t i = 0; i < count; ++i) {
       const std::int64_t k = scored[static_cast<std::size_t>(i)];
+      std::vector<rbd::Mat3> seen(observe);
+      for (std::uint32_t t = 0; t < observe; ++t) {
+        fail_on(predictor.encode(frame(k, t), image_bytes, &seen[t]), "encode");
+        encoded.push_back(to_eigen(seen[t]));
+        encoded_truth.push_back(true_R(k, t));
+      }
+      // The state at frame 0 (two frames) or at frame N-1 (fitted); `skip`
+      // rollout states lie before frame N, the first one scored.
       rbd::EstimatedState s{};
-      fail_on(predictor.estimate_state(frame(k, 0), frame(k, 1), image_bytes, &s), "estimate_state");
-      rbd::Mat3 R1{};
-      fail_on(predictor.encode(frame(k, 1), image_bytes, &R1), "encode");
-      encoded.push_back(to_eigen(s.inertial_R_body));
-      encoded_truth.push_back(true_R(k, 0));
-      encoded.push_back(to_eigen(R1));
-      encoded_truth.push_back(true_R(k, 1));
-      // future[j] is the state at frame j + 1; frames 2 .. horizon + 1 are scored.
-      fail_on(predictor.rollout(s.state(), horizon + 1, future.data(), horizon + 1), "rollout");
+      std::uint32_t skip = 0;
+      if (observe == 2) {
+        fail_on(predictor.estimate_state(frame(k, 0), frame(k, 1), image_bytes, &s), "estimate_state");
+        skip = 1;
+      } else {
+        fail_on(predictor.estimate_state_fitted(seen.data(), observe, &s), "estimate_state_fitted");
+      }
+      // future[skip + j - 1] is the state at frame observe + j - 1; frames observe .. observe + horizon - 1 are scored.
+      fail_on(predictor.rollout(s.state(), horizon + skip, future.data(), horizon + 1), "rollout");
       std::vector<Image> strip_truth, strip_pred;
       double sum = 0.0, hold = 0.0;
-      const Image given(frame(k, 1), frame(k, 1) + image_bytes);
+      const Image given(frame(k, observe - 1), frame(k, observe - 1) + image_bytes);
       for (std::uint32_t j = 1; j <= horizon; ++j) {
-        const rbd::Mat3 R = rbd::quat_to_matrix(future[j].inertial_q_body);
+        const rbd::Mat3 R = rbd::quat_to_matrix(future[skip + j - 1].inertial_q_body);
         fail_on(predictor.decode(R, decoded.data(), decoded.size()), "decode");
-        const std::uint8_t* truth = frame(k, j + 1);
+        const std::uint8_t* truth = frame(k, observe + j - 1);
         const double e = rbd::tools::pixel_mse(Image(truth, truth + image_bytes), decoded);
         sum += e;
         hold += rbd::tools::pixel_mse(Image(truth, truth + image_bytes), given);
         mse_per_step[j - 1] += e;
         predicted.push_back(to_eigen(R));
-        predicted_truth.push_back(true_R(k, j + 1));
+        predicted_truth.push_back(true_R(k, observe + j - 1));
         if (!strip_path.empty() && i == strip_traj) {
           strip_truth.emplace_back(truth, truth + image_bytes);
           strip_pred.push_back(decoded);
@@ -209,25 +224,32 @@ int main(int argc, char** argv) {
     if (!split_file.empty()) j["split"] = {{"file", split_file}, {"name", split_name}};
     j["horizon"] = horizon;
     j["pixel_mse_x1e3"] = {{"mean", mse.mean}, {"std", mse.std}};
-    j["hold_frame_1_pixel_mse_x1e3"] = {{"mean", hold.mean}, {"std", hold.std}};
+    j["observed_frames"] = observe;
+    j["hold_last_seen_pixel_mse_x1e3"] = {{"mean", hold.mean}, {"std", hold.std}};
+    if (observe == 2) j["hold_frame_1_pixel_mse_x1e3"] = {{"mean", hold.mean}, {"std", hold.std}};
     std::vector<double> per_step;
     for (double e : mse_per_step) per_step.push_back(1e3 * e / static_cast<double>(count));
     j["pixel_mse_x1e3_per_step"] = per_step;
     j["attitude_error_deg"] = {{"encoder_mean", alignment.mean_rad * kRadToDeg},
+                               {"encoder_median", alignment.median_rad * kRadToDeg},
                                {"predicted_mean", att.mean},
                                {"predicted_std", att.std},
                                {"predicted_last_step_mean", att_last.mean},
-                               {"alignment", "latent ~ A truth C^T, least squares over the encoded frames 0 and 1"}};
+                               {"alignment", "latent ~ A truth C^T, least squares over the encoded frames 0 .. " +
+                                                 std::to_string(observe - 1)}};
     if (!json_path.empty()) rbd::host::write_file_atomic(json_path, j.dump(2) + "\n");
     if (!row_label.empty()) {
       std::printf("%-24s %8.2f +- %-6.2f %8.2f %10.1f %10.1f %10.1f\n", row_label.c_str(), mse.mean, mse.std,
                   hold.mean, alignment.mean_rad * kRadToDeg, att.mean, att_last.mean);
     } else {
-      std::printf("%s on %s: %lld trajectories, frames 2..%u\n", model_path.c_str(), dataset.c_str(),
-                  static_cast<long long>(count), horizon + 1);
-      std::printf("  pixel MSE x1e3          %.3f +- %.3f (frame 1 held still: %.3f)\n", mse.mean, mse.std, hold.mean);
-      std::printf("  attitude error (deg)    encoder %.2f, predicted mean %.2f, at frame %u %.2f\n",
-                  alignment.mean_rad * kRadToDeg, att.mean, horizon + 1, att_last.mean);
+      std::printf("%s on %s: %lld trajectories, frames %u..%u predicted from %s\n", model_path.c_str(), dataset.c_str(),
+                  static_cast<long long>(count), observe, observe + horizon - 1,
+                  observe == 2 ? "frames 0 and 1" : ("the state fitted to frames 0.." + std::to_string(observe - 1)).c_str());
+      std::printf("  pixel MSE x1e3          %.3f +- %.3f (frame %u held still: %.3f)\n", mse.mean, mse.std, observe - 1,
+                  hold.mean);
+      std::printf("  attitude error (deg)    encoder mean %.2f median %.2f, predicted mean %.2f, at frame %u %.2f\n",
+                  alignment.mean_rad * kRadToDeg, alignment.median_rad * kRadToDeg, att.mean, observe + horizon - 1,
+                  att_last.mean);
       if (!strip_path.empty()) std::printf("  strip                   %s\n", strip_path.c_str());
     }
     return 0;

@@ -65,6 +65,17 @@ awk -v b="$m1" -v m="$mean1" 'BEGIN { d = b - m; exit !(d < 1e-9 * m && d > -1e-
   || fail "score of split [1] is $mean1, predict says $m1"
 out=$("$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 30 2>&1); rc=$?
 [ $rc -eq 1 ] && echo "$out" | grep -q "needs 32" || fail "too long a horizon: rc=$rc: $out"
+# --observe N fits the state to frames 0 .. N-1 and scores frames N .. N+horizon-1.
+"$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 6 --observe 5 --json "$work/score5.json" \
+  >/dev/null || fail "score --observe 5"
+tr -d ' \n' < "$work/score5.json" | grep -q '"observed_frames":5' || fail "score --observe 5: no observed_frames 5"
+hold_of() { tr -d ' \n' < "$1" | sed -n 's/.*"hold_last_seen_pixel_mse_x1e3":{"mean":\([-0-9.eE+]*\).*/\1/p'; }
+"$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 6 --json "$work/score2.json" >/dev/null \
+  || fail "score --horizon 6"
+[ -n "$(hold_of "$work/score5.json")" ] && [ "$(hold_of "$work/score5.json")" != "$(hold_of "$work/score2.json")" ] \
+  || fail "score --observe 5 holds the same frame as --observe 2"
+out=$("$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 8 --observe 1 2>&1); rc=$?
+[ $rc -ne 0 ] || fail "--observe 1 accepted: $out"
 echo '{"test": [7]}' > "$work/bad_split.json"
 out=$("$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 8 --split-file "$work/bad_split.json" 2>&1); rc=$?
 [ $rc -eq 1 ] && echo "$out" | grep -q "outside" || fail "split outside the dataset: rc=$rc: $out"
