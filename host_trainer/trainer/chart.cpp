@@ -370,6 +370,16 @@ Chart chart_from_embedding(const Tensor& E_in, int starts, int iterations, std::
   return best;
 }
 
+double temporal_consistency(const Tensor& R_in, const Tensor& triplets) {
+  if (triplets.numel() == 0) return -1.0;
+  const Tensor R = R_in.to(torch::kFloat64);
+  const Tensor a = R.index_select(0, triplets.select(1, 0)), b = R.index_select(0, triplets.select(1, 1)),
+               c = R.index_select(0, triplets.select(1, 2));
+  const Tensor d0 = torch::matmul(a.transpose(1, 2), b), d1 = torch::matmul(b.transpose(1, 2), c);
+  const Tensor deg = angle_deg(d0, d1).contiguous();
+  return median(std::vector<double>(deg.data_ptr<double>(), deg.data_ptr<double>() + deg.numel()));
+}
+
 int choose_candidate(const std::vector<ChartCandidate>& candidates) {
   // For each K the orientation the rotation test prefers (the lower left residual).
   std::vector<std::size_t> best_of_k;
@@ -382,6 +392,15 @@ int choose_candidate(const std::vector<ChartCandidate>& candidates) {
     }
   }
   if (best_of_k.empty()) throw std::runtime_error("choose_candidate: no candidates");
+  const bool temporal = std::all_of(best_of_k.begin(), best_of_k.end(), [&](std::size_t i) { return candidates[i].temporal_deg >= 0.0; });
+  if (temporal) {
+    std::size_t best = best_of_k.front();
+    for (std::size_t a : best_of_k) {
+      const ChartCandidate &ca = candidates[a], &cb = candidates[best];
+      if (ca.temporal_deg < cb.temporal_deg || (ca.temporal_deg == cb.temporal_deg && ca.left_deg < cb.left_deg)) best = a;
+    }
+    return static_cast<int>(best);
+  }
   // Each K's rank by the rotation test and by the residual of its linear map;
   // the lowest sum of the two ranks wins, a tie going to the lower left residual.
   auto rank = [&](std::size_t a, auto key) {
@@ -600,6 +619,21 @@ ChartReport build_chart(const ChartOptions& o) {
   const Tensor turned = nearest_of(image_features(rot90_images(images_charted), o.features), X, X_sq);
   end_phase("turned", "nearest charted frame to each charted image turned by 90 degrees");
 
+  // ------------------------------------------------ the temporal test's triplets
+  // Consecutive sampled frames of one trajectory, all three charted.
+  std::vector<std::int64_t> position(sampled.size(), -1);
+  {
+    const Tensor cis = charted_in_sampled.contiguous();
+    for (std::int64_t i = 0; i < cis.size(0); ++i) position[static_cast<std::size_t>(cis.data_ptr<std::int64_t>()[i])] = i;
+  }
+  std::vector<std::int64_t> triplet_list;
+  for (std::size_t i = 0; i + 2 < sampled.size(); ++i) {
+    if (sampled[i].first != sampled[i + 2].first) continue;
+    if (position[i] < 0 || position[i + 1] < 0 || position[i + 2] < 0) continue;
+    triplet_list.insert(triplet_list.end(), {position[i], position[i + 1], position[i + 2]});
+  }
+  const Tensor triplets = torch::tensor(triplet_list, torch::kInt64).reshape({-1, 3});
+
   // -------------------------------------------------------------- candidates
   std::vector<Tensor> charts;
   for (int K : o.eigenvectors) {
@@ -607,17 +641,19 @@ ChartReport build_chart(const ChartOptions& o) {
     for (const char* kind : {"chart", "inverse"}) {
       const Tensor R = std::string(kind) == "chart" ? c.R : c.R.transpose(1, 2).contiguous();
       const auto [left, right] = rotation_consistency(R, turned);
+      const double temporal_deg = temporal_consistency(R, triplets);
       ChartCandidate cand;
       cand.K = K;
       cand.kind = kind;
       cand.residual = c.residual;
       cand.left_deg = left;
       cand.right_deg = right;
+      cand.temporal_deg = temporal_deg;
       report.candidates.push_back(cand);
       charts.push_back(R);
       if (!o.quiet) {
-        std::fprintf(stderr, "rbd-chart:   K %2d %-7s residual %.3f, rotation test left %.1f right %.1f deg\n", K, kind,
-                     c.residual, left, right);
+        std::fprintf(stderr, "rbd-chart:   K %2d %-7s residual %.3f, rotation test left %.1f right %.1f deg, temporal %.1f deg\n",
+                     K, kind, c.residual, left, right, temporal_deg);
       }
     }
   }
@@ -656,6 +692,7 @@ ChartReport build_chart(const ChartOptions& o) {
     const Tensor R_true = true_rotations(data, charted_frames);
     const std::vector<Eigen::Matrix3d> truth = to_matrices(R_true);
     std::tie(report.truth_left_deg, report.truth_right_deg) = rotation_consistency(R_true, turned);
+    report.truth_temporal_deg = temporal_consistency(R_true, triplets);
     nlohmann::json errors = nlohmann::json::array();
     for (std::size_t c = 0; c < charts.size(); ++c) {
       report.candidates[c].error_deg = aligned_median_deg(charts[c], truth);
@@ -677,14 +714,15 @@ ChartReport build_chart(const ChartOptions& o) {
     evaluation = {
         {"note", "the dataset's true attitudes (quat.npy) are read only here, to score the chart; nothing above uses them"},
         {"truth_rotation_test_deg", {{"left", report.truth_left_deg}, {"right", report.truth_right_deg}}},
+        {"truth_temporal_deg", report.truth_temporal_deg},
         {"candidates", errors},
         {"chosen_charted_median_error_deg", report.charted_error_deg},
         {"val_frames", static_cast<std::int64_t>(val_frames.size())},
         {"val_median_error_deg", report.val_error_deg},
         {"alignment", "align_attitudes: chart_i ~ A truth_i C^T with fixed rotations A, C fitted per set"}};
     if (!o.quiet) {
-      std::fprintf(stderr, "rbd-chart:   (evaluation) the truth: rotation test left %.1f right %.1f deg\n",
-                   report.truth_left_deg, report.truth_right_deg);
+      std::fprintf(stderr, "rbd-chart:   (evaluation) the truth: rotation test left %.1f right %.1f deg, temporal %.1f deg\n",
+                   report.truth_left_deg, report.truth_right_deg, report.truth_temporal_deg);
       for (const ChartCandidate& c : report.candidates) {
         std::fprintf(stderr, "rbd-chart:   (evaluation) K %2d %-7s aligned median error %.1f deg\n", c.K, c.kind.c_str(),
                      c.error_deg);
@@ -714,7 +752,8 @@ ChartReport build_chart(const ChartOptions& o) {
 
   nlohmann::json candidates = nlohmann::json::array();
   for (const ChartCandidate& c : report.candidates) {
-    candidates.push_back({{"K", c.K}, {"kind", c.kind}, {"residual", c.residual}, {"left_deg", c.left_deg}, {"right_deg", c.right_deg}});
+    candidates.push_back({{"K", c.K}, {"kind", c.kind}, {"residual", c.residual}, {"left_deg", c.left_deg}, {"right_deg", c.right_deg},
+                          {"temporal_deg", c.temporal_deg}});
   }
   nlohmann::json& j = report.json;
   j = {{"format", "rbd-chart"},

@@ -10,8 +10,10 @@
 // projections onto SO(3) gives each frame a rotation. The candidates (K, the
 // chart or its inverse) are scored without labels by the in-plane rotation
 // (the nearest frame to a frame's image turned by 90 degrees must be a left
-// multiplication of its attitude by one fixed rotation) and by the linear
-// map's residual; chart::choose_candidate keeps one. The chosen chart is
+// multiplication of its attitude by one fixed rotation), by the temporal test
+// (along a trajectory the rotation from one charted frame to the next changes
+// slowly: the body rate varies on the time scale of the dynamics) and by the
+// linear map's residual; chart::choose_candidate keeps one. The chosen chart is
 // extended to every frame of the dataset (the chart of the nearest charted
 // frame) and written as <out>/chart.npy (float64, (n, T+1, 4), [w, x, y, z],
 // w >= 0) with a report <out>/chart.json.
@@ -53,6 +55,7 @@ struct ChartCandidate {
   double residual = 0.0;    // mean ||M_i - R_i||_F^2 of the fitted linear map
   double left_deg = 0.0;    // median residual of R[turned] ~ G R (the label-free score)
   double right_deg = 0.0;   // median residual of R[turned] ~ R G
+  double temporal_deg = -1.0;  // median change of the step along the trajectories (label-free); -1: no triplets
   double error_deg = -1.0;  // score only: aligned median attitude error on the charted frames
 };
 
@@ -66,6 +69,7 @@ struct ChartReport {
   std::vector<ChartCandidate> candidates;
   int chosen = -1;                    // index into candidates
   double truth_left_deg = -1.0, truth_right_deg = -1.0;  // score only: the rotation test on the true attitudes
+  double truth_temporal_deg = -1.0;   // score only: the temporal test on the true attitudes
   double charted_error_deg = -1.0;    // score only: aligned median error of the chosen chart, charted frames
   double val_error_deg = -1.0;        // score only: the same on every frame of the val trajectories
   nlohmann::json seconds;             // per phase, and "total"

@@ -82,12 +82,24 @@ struct Chart {
 Chart chart_from_embedding(const torch::Tensor& E, int starts, int iterations, std::uint64_t seed);
 
 // The candidate kept (an index into candidates): for each K the orientation
-// with the lower left residual of the rotation test; of those, the lowest sum
-// of the ranks by left residual and by the linear map's residual (a tie goes to
-// the lower left residual). Both scores are label-free: the rotation test
-// checks that the chart turns with the image, the residual that the
-// eigenvectors are a linear image of rotation matrices.
+// with the lower left residual of the rotation test; of those, the lowest
+// temporal residual where every candidate has one (a tie goes to the lower
+// left residual), else the lowest sum of the ranks by left residual and by
+// the linear map's residual. All three scores are label-free: the rotation
+// test checks that the chart turns with the image, the temporal test that it
+// moves smoothly along the trajectories, the residual that the eigenvectors
+// are a linear image of rotation matrices.
 int choose_candidate(const std::vector<ChartCandidate>& candidates);
+
+// The temporal test: for triplets (M, 3) of charted frames a, b, c, each the
+// next sampled frame of the same trajectory after the one before, the median
+// in degrees of the angle between the steps D0 = R_a^T R_b and D1 = R_b^T R_c.
+// A body turning at a constant body rate scores 0; torque-free motion, whose
+// body rate changes slowly, little; a chart folded across attitudes jumps.
+// The angle between D0 and D1 is that of D1 D0^T too, so the chart and its
+// inverse (R -> R^T) score the same: the test measures K, the rotation test
+// the orientation. -1 without triplets.
+double temporal_consistency(const torch::Tensor& R, const torch::Tensor& triplets);
 
 // Median residual in degrees of R[turned] ~ G R with one fitted rotation G
 // (left), and of R[turned] ~ R G (right).

@@ -61,6 +61,17 @@ std::vector<Eigen::Matrix3d> to_matrices(const Tensor& t) {
 
 double max_abs(const Tensor& t) { return t.abs().max().item<double>(); }
 
+// exp of each rotation vector row of w (N, 3) float64: (N, 3, 3).
+Tensor exp_rotations(const Tensor& w) {
+  const Tensor c = w.contiguous();
+  std::vector<Eigen::Matrix3d> out;
+  for (std::int64_t i = 0; i < c.size(0); ++i) {
+    const Eigen::Vector3d v(c[i][0].item<double>(), c[i][1].item<double>(), c[i][2].item<double>());
+    out.push_back(v.norm() == 0.0 ? Eigen::Matrix3d::Identity() : Eigen::AngleAxisd(v.norm(), v.normalized()).toRotationMatrix());
+  }
+  return to_tensor(out);
+}
+
 Eigen::Matrix3d rz(double deg) { return Eigen::AngleAxisd(deg / kRadToDeg, Eigen::Vector3d::UnitZ()).toRotationMatrix(); }
 
 class Chart : public ::testing::Test {
@@ -332,6 +343,55 @@ TEST(ChartChoice, RanksTheRotationTestAndTheResidual) {
   // A tie of rank sums goes to the lower left residual.
   EXPECT_EQ(ch::choose_candidate({cand(9, "chart", 0.2, 30.0), cand(10, "chart", 0.3, 25.0)}), 1);
   EXPECT_THROW(ch::choose_candidate({}), std::runtime_error);
+  // With the temporal test on every candidate, its lowest wins among each K's
+  // preferred orientation: the cube's numbers (seed 0), where the rank sum
+  // picked K 12 inverse (62.8 deg from the truth) and K 10 is 20.9 deg.
+  auto timed = [&](int K, const char* kind, double residual, double left, double temporal) {
+    ChartCandidate c = cand(K, kind, residual, left);
+    c.temporal_deg = temporal;
+    return c;
+  };
+  const std::vector<ChartCandidate> cube = {
+      timed(9, "chart", 0.386, 30.3, 20.0), timed(9, "inverse", 0.386, 88.2, 20.0),
+      timed(10, "chart", 0.359, 28.0, 18.0), timed(10, "inverse", 0.359, 87.9, 18.0),
+      timed(12, "chart", 0.245, 87.2, 40.0), timed(12, "inverse", 0.245, 27.6, 40.0)};
+  EXPECT_EQ(ch::choose_candidate(cube), 2);
+  // The orientation still comes from the rotation test, not the temporal one.
+  EXPECT_EQ(ch::choose_candidate({timed(9, "chart", 0.3, 80.0, 10.0), timed(9, "inverse", 0.3, 20.0, 30.0)}), 1);
+  // A tie goes to the lower left residual; one candidate without triplets falls back to the ranks.
+  EXPECT_EQ(ch::choose_candidate({timed(9, "chart", 0.2, 30.0, 15.0), timed(10, "chart", 0.3, 25.0, 15.0)}), 1);
+  EXPECT_EQ(ch::choose_candidate({timed(9, "chart", 0.2, 30.0, 5.0), timed(10, "chart", 0.3, 25.0, -1.0)}), 1);
+}
+
+TEST(ChartTemporal, IsZeroAtAConstantBodyRateTheSameForTheInverseAndLargeForAScrambledChart) {
+  // Three trajectories of 6 frames each at constant body rates: R_t = R_0 exp(t w).
+  torch::manual_seed(4);
+  std::vector<torch::Tensor> frames;
+  std::vector<std::int64_t> triplet_list;
+  for (int k = 0; k < 3; ++k) {
+    const torch::Tensor R0 = ch::project_to_so3(torch::randn({1, 3, 3}, torch::kFloat64));
+    const torch::Tensor w = 0.5 * torch::randn({3}, torch::kFloat64);
+    for (int t = 0; t < 6; ++t) {
+      frames.push_back(torch::matmul(R0, exp_rotations((w * static_cast<double>(t)).unsqueeze(0))).squeeze(0));
+      if (t >= 2) triplet_list.insert(triplet_list.end(), {6 * k + t - 2, 6 * k + t - 1, 6 * k + t});
+    }
+  }
+  const torch::Tensor R = torch::stack(frames);
+  const torch::Tensor triplets = torch::tensor(triplet_list, torch::kInt64).reshape({-1, 3});
+  EXPECT_LT(ch::temporal_consistency(R, triplets), 1e-4);
+  // A left and a right fixed rotation change nothing; the inverse scores as the chart.
+  const torch::Tensor A = ch::project_to_so3(torch::randn({3, 3}, torch::kFloat64));
+  const torch::Tensor C = ch::project_to_so3(torch::randn({3, 3}, torch::kFloat64));
+  torch::manual_seed(5);
+  const torch::Tensor wobbly = torch::matmul(R, exp_rotations(0.05 * torch::randn({R.size(0), 3}, torch::kFloat64)));
+  const double base = ch::temporal_consistency(wobbly, triplets);
+  EXPECT_GT(base, 0.5);
+  EXPECT_NEAR(ch::temporal_consistency(torch::matmul(torch::matmul(A, wobbly), C.t()), triplets), base, 1e-6);
+  EXPECT_NEAR(ch::temporal_consistency(wobbly.transpose(1, 2).contiguous(), triplets), base, 1e-6);
+  // The same attitudes in a shuffled order along the trajectories score far worse.
+  const torch::Tensor shuffled = wobbly.index_select(0, torch::randperm(R.size(0), torch::kInt64));
+  EXPECT_GT(ch::temporal_consistency(shuffled, triplets), 10.0 * base);
+  EXPECT_EQ(ch::temporal_consistency(R, torch::zeros({0, 3}, torch::kInt64)), -1.0);
 }
 
 TEST(ChartMedian, MeanOfTheMiddleTwo) {
