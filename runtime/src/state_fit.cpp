@@ -10,6 +10,16 @@ namespace {
 constexpr int kParams = 6;                  // small body rotation of frame 0 (3), rotation per frame (3)
 constexpr float kProbe = 1.0f / 1024.0f;    // forward-difference step of each parameter (exact in binary)
 
+// The robust cost of a frame with squared error e = ||R_fit - R||_F^2:
+// Geman-McClure rho(e) = e / (1 + e / c), and its weight rho'(e) =
+// 1 / (1 + e / c)^2 in the normal equations (iteratively reweighted least
+// squares). c = kFitRobustScale; rational, so no logarithm is needed.
+float robust_cost(float e) noexcept { return e / (1.0f + e / kFitRobustScale); }
+float robust_weight(float e) noexcept {
+  const float d = 1.0f + e / kFitRobustScale;
+  return 1.0f / (d * d);
+}
+
 struct Params {
   float p[kParams];
 };
@@ -96,16 +106,21 @@ Status linearise(const Problem& pb, const Params& th, Linearisation* out) noexce
     for (int j = 0; j <= kParams; ++j) {
       residual(s[j].inertial_q_body, pb.R_obs[i], r[j]);
     }
+    float frame_error = 0.0f;
+    for (int e = 0; e < 9; ++e) {
+      frame_error = frame_error + r[0][e] * r[0][e];
+    }
+    L.cost = L.cost + robust_cost(frame_error);
+    const float w = robust_weight(frame_error);
     for (int e = 0; e < 9; ++e) {
       float col[kParams];
       for (int j = 0; j < kParams; ++j) {
         col[j] = (r[j + 1][e] - r[0][e]) / kProbe;
       }
-      L.cost = L.cost + r[0][e] * r[0][e];
       for (int a = 0; a < kParams; ++a) {
-        L.g[a] = L.g[a] + col[a] * r[0][e];
+        L.g[a] = L.g[a] + w * (col[a] * r[0][e]);
         for (int b = 0; b < kParams; ++b) {
-          L.H[a][b] = L.H[a][b] + col[a] * col[b];
+          L.H[a][b] = L.H[a][b] + w * (col[a] * col[b]);
         }
       }
     }
@@ -180,6 +195,61 @@ bool finite_matrix(const Mat3& R) noexcept {
   return true;
 }
 
+// kFitIterations Levenberg-Marquardt steps from theta (whose linearisation
+// is L); theta and L end at the best point found.
+void levenberg_marquardt(const Problem& pb, Params* theta, Linearisation* L) noexcept {
+  float lambda = 1e-3f;
+  for (std::uint32_t it = 0; it < kFitIterations; ++it) {
+    Params step{};
+    bool better = false;
+    if (damped_step(*L, lambda, &step)) {
+      Params candidate = *theta;
+      for (int j = 0; j < kParams; ++j) {
+        candidate.p[j] = candidate.p[j] + step.p[j];
+      }
+      Linearisation next{};
+      // A candidate whose rollout fails is a step not taken, not an error.
+      if (ok(linearise(pb, candidate, &next)) && next.cost < L->cost) {
+        *theta = candidate;
+        *L = next;
+        better = true;
+      }
+    }
+    lambda = better ? lambda * 0.3f : lambda * 10.0f;
+  }
+}
+
+// Start j >= 1: the rate of frames a, a + 1 (a = round(j (n - 2) / (kFitStarts - 1))),
+// carried back to frame 0 under J (torque-free motion reversed is torque-free
+// motion with Pi -> -Pi), so a fit whose first frames are wrong still starts
+// near the trajectory of the others. Sets pb->q_first and theta.
+Status carried_back_start(Problem* pb, std::uint32_t j, Params* theta) noexcept {
+  const std::uint32_t n = pb->n, d = kFitStarts - 1u;
+  std::uint32_t a = (2u * j * (n - 2u) + d) / (2u * d);
+  a = a < 1u ? 1u : a;
+  Vec3 w{};
+  Status st = so3_log(matmul(transpose(pb->R_obs[a]), pb->R_obs[a + 1u]), &w);
+  RigidBodyState s{};
+  if (ok(st)) {
+    st = shepperd_quaternion(pb->R_obs[a], &s.inertial_q_body);
+  }
+  if (!ok(st)) {
+    return st;
+  }
+  const Vec3 omega{w.x / pb->config.dt, w.y / pb->config.dt, w.z / pb->config.dt};
+  s.pi_body = scale(body_momentum_from_angular_velocity(omega, pb->inertia->J), -1.0f);
+  for (std::uint32_t i = 0; i < a; ++i) {
+    st = advance(*pb, &s);
+    if (!ok(st)) {
+      return st;
+    }
+  }
+  pb->q_first = s.inertial_q_body;
+  const Vec3 w0 = scale(body_angular_velocity_from_momentum(s.pi_body, pb->inertia->J_inv), -pb->config.dt);
+  *theta = Params{{0.0f, 0.0f, 0.0f, w0.x, w0.y, w0.z}};
+  return Status::kOk;
+}
+
 }  // namespace
 
 Status fit_state(const Mat3* inertial_R_body, std::uint32_t n_frames, const Inertia& inertia,
@@ -214,24 +284,20 @@ Status fit_state(const Mat3* inertial_R_body, std::uint32_t n_frames, const Iner
     return st;
   }
   const float initial_cost = L.cost;
-  float lambda = 1e-3f;
-  for (std::uint32_t it = 0; it < kFitIterations; ++it) {
-    Params step{};
-    bool better = false;
-    if (damped_step(L, lambda, &step)) {
-      Params candidate = theta;
-      for (int j = 0; j < kParams; ++j) {
-        candidate.p[j] = candidate.p[j] + step.p[j];
-      }
-      Linearisation next{};
-      // A candidate whose rollout fails is a step not taken, not an error.
-      if (ok(linearise(pb, candidate, &next)) && next.cost < L.cost) {
-        theta = candidate;
-        L = next;
-        better = true;
-      }
+  levenberg_marquardt(pb, &theta, &L);
+  // The other starts; a start whose rollout fails is skipped. The lowest
+  // cost wins, the earlier start on a tie.
+  for (std::uint32_t j = 1; j < kFitStarts; ++j) {
+    Problem other = pb;
+    Params theta_j{};
+    Linearisation L_j{};
+    if (!ok(carried_back_start(&other, j, &theta_j)) || !ok(linearise(other, theta_j, &L_j))) {
+      continue;
     }
-    lambda = better ? lambda * 0.3f : lambda * 10.0f;
+    levenberg_marquardt(other, &theta_j, &L_j);
+    if (L_j.cost < L.cost) {
+      L = L_j;
+    }
   }
   fit->first = L.first;
   fit->last = L.last;

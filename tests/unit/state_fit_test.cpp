@@ -1,6 +1,7 @@
 // The state from N encoded frames (rbd/state_fit.h): a clean trajectory is
-// recovered, noisy frames predict better than the two-frame estimate, bad
-// arguments get statuses, and the result's bits are the same on every build
+// recovered, noisy frames predict better than the two-frame estimate, wrong
+// first frames neither trap the start nor bend the fit, bad arguments get
+// statuses, and the result's bits are the same on every build
 // and target (the golden hash below).
 #include <gtest/gtest.h>
 
@@ -123,6 +124,33 @@ TEST(StateFit, FromNoisyFramesPredictsFarBetterThanTheTwoFrameEstimate) {
   EXPECT_LT(fitted, noise / n);
 }
 
+TEST(StateFit, FindsTheTrajectoryOfTheOtherFramesWhenTheFirstOnesAreWrong) {
+  const Scene scene;
+  const std::uint32_t n = 20;
+  const auto truth = scene.states(n);
+  auto R = attitudes(truth, n, 0.0f);
+  // Frames 0 and 1 in another chart: turned by 2.5 rad about z.
+  rbd::Quat turn{};
+  ASSERT_EQ(rbd::quat_normalize({0.315322362f, 0.0f, 0.0f, 0.948984619f}, &turn), rbd::Status::kOk);
+  for (std::uint32_t i = 0; i < 2; ++i) R[i] = rbd::matmul(rbd::quat_to_matrix(turn), R[i]);
+  double true_cost = 0.0;  // what the true trajectory costs: the two far frames alone, robustly
+  for (std::uint32_t i = 0; i < 2; ++i) {
+    const rbd::Mat3 T = rbd::quat_to_matrix(truth[i].inertial_q_body);
+    double e = 0.0;
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) e += (T.m[a][b] - R[i].m[a][b]) * (T.m[a][b] - R[i].m[a][b]);
+    true_cost += e / (1.0 + e / rbd::kFitRobustScale);
+  }
+  rbd::StateFit fit{};
+  ASSERT_EQ(rbd::fit_state(R.data(), n, scene.inertia, scene.config, &fit), rbd::Status::kOk);
+  const double last_error = kRadToDeg * rotation_angle_between(to_eigen(rbd::quat_to_matrix(fit.last.inertial_q_body)),
+                                                               to_eigen(R[n - 1]));
+  std::printf("first start %.3f, fit %.3f, true trajectory %.3f; last frame %.2f deg off\n", fit.initial_cost, fit.cost,
+              true_cost, last_error);
+  EXPECT_LE(fit.cost, 1.01 * true_cost);
+  EXPECT_LT(last_error, 0.5);  // least squares, bent towards the two far frames, ends 13 deg off
+}
+
 TEST(StateFit, RefusesBadArgumentsWithStatuses) {
   const Scene scene;
   const auto truth = scene.states(5);
@@ -165,7 +193,7 @@ TEST(StateFit, GivesTheSameBitsOnEveryTarget) {
   }
   std::printf("fit hash 0x%016llx (cost %.9g from %.9g)\n", static_cast<unsigned long long>(hash), fit.cost,
               fit.initial_cost);
-  EXPECT_EQ(hash, 0xd86731b295939232ull);
+  EXPECT_EQ(hash, 0xb21e98ea602dfa63ull);
 }
 
 }  // namespace
