@@ -653,20 +653,37 @@ TEST_F(LearningRuns, NoGroundTruthReachesTrainingButTheDiagnosticUsesIt) {
     o.curve_minutes = 1e-9;  // the curve reads the truth after every batch
     return o;
   };
+  // A chart (rbd-chart's output would come from the images, which the two
+  // datasets share; here any fixed unit quaternions): the same file for both.
+  const std::string chart = root_ + "/chart.npy";
+  {
+    std::vector<double> q(static_cast<std::size_t>(spec.n * (spec.steps + 1) * 4), 0.0);
+    for (std::size_t i = 0; i < q.size(); i += 4) {
+      const double a = 0.1 * static_cast<double>(i / 4);
+      q[i] = std::cos(a);
+      q[i + 2] = std::sin(a);
+    }
+    rbd::host::write_npy(chart, rbd::host::NpyDtype::kFloat64, {spec.n, spec.steps + 1, 4}, q.data(),
+                         q.size() * sizeof(double));
+  }
   // The paper's losses with the spread prior, a curriculum with J's own rate,
-  // and one with every self-supervised term and stage field.
-  for (int variant = 0; variant < 3; ++variant) {
+  // one with every self-supervised term and stage field, and the chart recipe
+  // with the decoder trained beside it (ae_hold).
+  for (int variant = 0; variant < 4; ++variant) {
     tr::TrainOptions a = base(data, "a" + std::to_string(variant)), b = base(scrambled, "b" + std::to_string(variant));
     if (variant == 0) {
       a.w_spread = b.w_spread = 0.5;
     } else if (variant == 1) {
       a.schedule = b.schedule = "until=16,seq=3,ae=1,latent_r=0.1,spread=1; ae=1,dyn=1,latent_r=1,latent_pi=1";
       a.lr_inertia = b.lr_inertia = 3e-3;
-    } else {
+    } else if (variant == 2) {
       a.schedule = b.schedule =
           "until=16,roll=3,lr=2e-3,latent_r=1,latent_pi=1,consensus=1,conservation=1,fit=1,fit_starts=3,fit_norm=1,"
           "fit_scale=0.5,rotate=1,spread=1; "
           "stride=2,ae=1,dyn=1,latent_r=1";
+    } else {
+      a.chart = b.chart = chart;
+      a.schedule = b.schedule = "until=16,stride=2,chart=1,ae=1,ae_hold=1; fit=1,fit_starts=2,fit_norm=1,spread=1,ae=1,ae_hold=1";
     }
     const auto ma = train_and_read(a), mb = train_and_read(b);
     ASSERT_EQ(ma.size(), mb.size());
