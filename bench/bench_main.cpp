@@ -167,6 +167,24 @@ void register_runtime(RuntimeCase& c) {
       benchmark::DoNotOptimize(out);
     }
   });
+  // The state fitted to 20 attitudes (the encoding of the 20 frames not
+  // included: 20 x encode): a rollout of the benchmark state.
+  register_bench((p + "estimate_state_fitted20").c_str(), [rt, cp](benchmark::State& st) {
+    constexpr std::uint32_t kSeen = 20;
+    rbd::RigidBodyState path[kSeen - 1];
+    rbd::Mat3 seen[kSeen];
+    if (rt->predictor.rollout(cp->state.state(), kSeen - 1, path, kSeen - 1) != rbd::Status::kOk) {
+      st.SkipWithError("rollout failed");
+      return;
+    }
+    seen[0] = cp->state.inertial_R_body;
+    for (std::uint32_t i = 1; i < kSeen; ++i) seen[i] = rbd::quat_to_matrix(path[i - 1].inertial_q_body);
+    rbd::EstimatedState s{};
+    for (auto _ : st) {
+      if (rt->predictor.estimate_state_fitted(seen, kSeen, &s) != rbd::Status::kOk) st.SkipWithError("fit failed");
+      benchmark::DoNotOptimize(s);
+    }
+  });
   register_bench((p + "decode").c_str(), [rt, cp](benchmark::State& st) {
     std::uint8_t img[kImageBytes];
     for (auto _ : st) {
