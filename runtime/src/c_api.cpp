@@ -34,6 +34,25 @@ rbd_state to_c(const rbd::RigidBodyState& s) {
   return {{q.w, q.x, q.y, q.z}, {s.pi_body.x, s.pi_body.y, s.pi_body.z}};
 }
 
+void write_estimate(const rbd::EstimatedState& s, rbd_estimate* estimate) {
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      estimate->R[3 * r + c] = s.inertial_R_body.m[r][c];
+    }
+  }
+  const rbd::Quat& q = s.inertial_q_body;
+  const float qv[4] = {q.w, q.x, q.y, q.z};
+  const float w[3] = {s.omega_body.x, s.omega_body.y, s.omega_body.z};
+  const float pi[3] = {s.pi_body.x, s.pi_body.y, s.pi_body.z};
+  for (int i = 0; i < 4; ++i) {
+    estimate->q[i] = qv[i];
+  }
+  for (int i = 0; i < 3; ++i) {
+    estimate->omega[i] = w[i];
+    estimate->pi[i] = pi[i];
+  }
+}
+
 }  // namespace
 
 extern "C" {
@@ -61,6 +80,45 @@ rbd_status rbd_predictor_init(rbd_predictor* predictor, const rbd_model* model, 
   return code(p->init(*as_model(model), arena, arena_bytes));
 }
 
+rbd_status rbd_encode(rbd_predictor* predictor, const uint8_t* image, size_t image_bytes, float R[9]) {
+  if (predictor == nullptr || R == nullptr) {
+    return code(rbd::Status::kInvalidArgument);
+  }
+  rbd::Mat3 m{};
+  const rbd::Status st = as_predictor(predictor)->encode(image, image_bytes, &m);
+  if (!rbd::ok(st)) {
+    return code(st);
+  }
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      R[3 * r + c] = m.m[r][c];
+    }
+  }
+  return code(rbd::Status::kOk);
+}
+
+rbd_status rbd_estimate_state_fitted(const rbd_predictor* predictor, const float* R, uint32_t n_frames,
+                                     rbd_estimate* estimate) {
+  if (predictor == nullptr || R == nullptr || estimate == nullptr || n_frames > RBD_C_MAX_FIT_FRAMES) {
+    return code(rbd::Status::kInvalidArgument);
+  }
+  rbd::Mat3 frames[RBD_C_MAX_FIT_FRAMES];
+  for (uint32_t i = 0; i < n_frames; ++i) {
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) {
+        frames[i].m[r][c] = R[9u * i + static_cast<uint32_t>(3 * r + c)];
+      }
+    }
+  }
+  rbd::EstimatedState s{};
+  const rbd::Status st = as_predictor(predictor)->estimate_state_fitted(frames, n_frames, &s);
+  if (!rbd::ok(st)) {
+    return code(st);
+  }
+  write_estimate(s, estimate);
+  return code(rbd::Status::kOk);
+}
+
 rbd_status rbd_estimate_state(rbd_predictor* predictor, const uint8_t* frame_t, const uint8_t* frame_t1,
                               size_t image_bytes, rbd_estimate* estimate) {
   if (predictor == nullptr || estimate == nullptr) {
@@ -71,25 +129,9 @@ rbd_status rbd_estimate_state(rbd_predictor* predictor, const uint8_t* frame_t, 
   if (!rbd::ok(st)) {
     return code(st);
   }
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) {
-      estimate->R[3 * r + c] = s.inertial_R_body.m[r][c];
-    }
-  }
-  const rbd::Quat& q = s.inertial_q_body;
-  const float qv[4] = {q.w, q.x, q.y, q.z};
-  const float w[3] = {s.omega_body.x, s.omega_body.y, s.omega_body.z};
-  const float pi[3] = {s.pi_body.x, s.pi_body.y, s.pi_body.z};
-  for (int i = 0; i < 4; ++i) {
-    estimate->q[i] = qv[i];
-  }
-  for (int i = 0; i < 3; ++i) {
-    estimate->omega[i] = w[i];
-    estimate->pi[i] = pi[i];
-  }
+  write_estimate(s, estimate);
   return code(rbd::Status::kOk);
 }
-
 rbd_status rbd_rollout(const rbd_predictor* predictor, const rbd_state* initial, uint32_t n_steps, rbd_state* out,
                        uint32_t capacity) {
   if (predictor == nullptr || initial == nullptr || out == nullptr) {

@@ -364,6 +364,29 @@ TEST(Model, CApiGivesTheSameBits) {
   EXPECT_EQ(m.predictor.rollout(s.state(), too_many, future.data(), too_many), rbd::Status::kInvalidArgument);
   EXPECT_EQ(rbd_rollout(&cp, &start, too_many, cfuture.data(), too_many),
             static_cast<int>(rbd::Status::kInvalidArgument));
+  // The encoder and the fitted state from 5 frames give the C++ API's bits.
+  std::vector<float> seen_c;
+  std::vector<rbd::Mat3> seen;
+  for (int f = 0; f < 5; ++f) {
+    const std::vector<std::uint8_t> frame = rbd_test::synthetic_frame(20 + f);
+    float R[9];
+    ASSERT_EQ(rbd_encode(&cp, frame.data(), frame.size(), R), 0);
+    rbd::Mat3 M{};
+    ASSERT_EQ(m.predictor.encode(frame.data(), frame.size(), &M), rbd::Status::kOk);
+    EXPECT_EQ(std::memcmp(R, &M, sizeof R), 0) << f;
+    seen_c.insert(seen_c.end(), R, R + 9);
+    seen.push_back(M);
+  }
+  rbd_estimate fitted_c;
+  ASSERT_EQ(rbd_estimate_state_fitted(&cp, seen_c.data(), 5, &fitted_c), 0);
+  rbd::EstimatedState fitted{};
+  ASSERT_EQ(m.predictor.estimate_state_fitted(seen.data(), 5, &fitted), rbd::Status::kOk);
+  EXPECT_EQ(std::memcmp(fitted_c.q, &fitted.inertial_q_body, sizeof fitted_c.q), 0);
+  EXPECT_EQ(std::memcmp(fitted_c.pi, &fitted.pi_body, sizeof fitted_c.pi), 0);
+  EXPECT_EQ(std::memcmp(fitted_c.omega, &fitted.omega_body, sizeof fitted_c.omega), 0);
+  EXPECT_EQ(rbd_estimate_state_fitted(&cp, seen_c.data(), RBD_C_MAX_FIT_FRAMES + 1u, &fitted_c),
+            static_cast<int>(rbd::Status::kInvalidArgument));
+  EXPECT_EQ(rbd_estimate_state_fitted(&cp, seen_c.data(), 2, &fitted_c), static_cast<int>(rbd::Status::kInvalidArgument));
   std::vector<std::uint8_t> img1(a.size()), img2(a.size());
   ASSERT_EQ(rbd_decode(&cp, ce.R, img1.data(), img1.size()), 0);
   ASSERT_EQ(m.predictor.decode(s.inertial_R_body, img2.data(), img2.size()), rbd::Status::kOk);

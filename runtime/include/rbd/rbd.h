@@ -38,7 +38,7 @@ typedef struct {
 
 typedef struct {
   float R[9];     /* inertial_R_body, row-major */
-  float q[4];     /* [w, x, y, z], w >= 0 */
+  float q[4];     /* [w, x, y, z] (w >= 0 from rbd_estimate_state) */
   float omega[3]; /* body angular velocity, rad/s */
   float pi[3];    /* body angular momentum J omega */
 } rbd_estimate;
@@ -49,6 +49,16 @@ size_t rbd_required_arena_bytes(const rbd_model* model);
 rbd_status rbd_predictor_init(rbd_predictor* predictor, const rbd_model* model, void* arena, size_t arena_bytes);
 rbd_status rbd_estimate_state(rbd_predictor* predictor, const uint8_t* frame_t, const uint8_t* frame_t1,
                               size_t image_bytes, rbd_estimate* estimate);
+/* The encoder alone: one image -> inertial_R_body, row-major. */
+rbd_status rbd_encode(rbd_predictor* predictor, const uint8_t* image, size_t image_bytes, float R[9]);
+/* Most frames rbd_estimate_state_fitted takes (its copy of them lives on the
+ * stack: 36 bytes a frame). */
+#define RBD_C_MAX_FIT_FRAMES 64u
+/* The state fitted to n_frames (3 .. RBD_C_MAX_FIT_FRAMES) encoded attitudes
+ * of consecutive frames, oldest first, 9 row-major floats each (rbd_encode's),
+ * at the last of them (Predictor::estimate_state_fitted, rbd/state_fit.h). */
+rbd_status rbd_estimate_state_fitted(const rbd_predictor* predictor, const float* R, uint32_t n_frames,
+                                     rbd_estimate* estimate);
 rbd_status rbd_rollout(const rbd_predictor* predictor, const rbd_state* initial, uint32_t n_steps, rbd_state* out,
                        uint32_t capacity);
 rbd_status rbd_decode(rbd_predictor* predictor, const float R[9], uint8_t* image, size_t image_bytes);
