@@ -77,6 +77,30 @@ Status advance(const Problem& pb, RigidBodyState* s) noexcept {
   return Status::kOk;
 }
 
+// Adds one frame to L: its robust cost, and its 9 Jacobian rows (forward
+// differences of the probes' residuals r[1..6] against the base's r[0]) to
+// the weighted normal equations.
+void accumulate_frame(const float (&r)[kParams + 1][9], Linearisation* L) noexcept {
+  float frame_error = 0.0f;
+  for (int e = 0; e < 9; ++e) {
+    frame_error = frame_error + r[0][e] * r[0][e];
+  }
+  L->cost = L->cost + robust_cost(frame_error);
+  const float w = robust_weight(frame_error);
+  for (int e = 0; e < 9; ++e) {
+    float col[kParams];
+    for (int j = 0; j < kParams; ++j) {
+      col[j] = (r[j + 1][e] - r[0][e]) / kProbe;
+    }
+    for (int a = 0; a < kParams; ++a) {
+      L->g[a] = L->g[a] + w * (col[a] * r[0][e]);
+      for (int b = 0; b < kParams; ++b) {
+        L->H[a][b] = L->H[a][b] + w * (col[a] * col[b]);
+      }
+    }
+  }
+}
+
 // The trajectory of th and of its 6 probes th + kProbe e_j, frame by frame in
 // lock step, so that each frame's Jacobian rows are used and forgotten.
 Status linearise(const Problem& pb, const Params& th, Linearisation* out) noexcept {
@@ -106,24 +130,7 @@ Status linearise(const Problem& pb, const Params& th, Linearisation* out) noexce
     for (int j = 0; j <= kParams; ++j) {
       residual(s[j].inertial_q_body, pb.R_obs[i], r[j]);
     }
-    float frame_error = 0.0f;
-    for (int e = 0; e < 9; ++e) {
-      frame_error = frame_error + r[0][e] * r[0][e];
-    }
-    L.cost = L.cost + robust_cost(frame_error);
-    const float w = robust_weight(frame_error);
-    for (int e = 0; e < 9; ++e) {
-      float col[kParams];
-      for (int j = 0; j < kParams; ++j) {
-        col[j] = (r[j + 1][e] - r[0][e]) / kProbe;
-      }
-      for (int a = 0; a < kParams; ++a) {
-        L.g[a] = L.g[a] + w * (col[a] * r[0][e]);
-        for (int b = 0; b < kParams; ++b) {
-          L.H[a][b] = L.H[a][b] + w * (col[a] * col[b]);
-        }
-      }
-    }
+    accumulate_frame(r, &L);
   }
   L.last = s[0];
   if (!detmath::is_finite(L.cost)) {
@@ -161,7 +168,7 @@ bool damped_step(const Linearisation& L, float lambda, Params* x) noexcept {
       A[i][j] = v / A[j][j];
     }
   }
-  float y[kParams];
+  float y[kParams] = {};
   for (int i = 0; i < kParams; ++i) {
     float v = -L.g[i];
     for (int k = 0; k < i; ++k) {
@@ -224,7 +231,8 @@ void levenberg_marquardt(const Problem& pb, Params* theta, Linearisation* L) noe
 // motion with Pi -> -Pi), so a fit whose first frames are wrong still starts
 // near the trajectory of the others. Sets pb->q_first and theta.
 Status carried_back_start(Problem* pb, std::uint32_t j, Params* theta) noexcept {
-  const std::uint32_t n = pb->n, d = kFitStarts - 1u;
+  const std::uint32_t n = pb->n;
+  const std::uint32_t d = kFitStarts - 1u;
   std::uint32_t a = (2u * j * (n - 2u) + d) / (2u * d);
   a = a < 1u ? 1u : a;
   Vec3 w{};

@@ -19,6 +19,7 @@
 #include "rbd/detmath.h"
 #include "rbd/dynamics.h"
 #include "rbd/so3.h"
+#include "rbd/state_fit.h"
 #include "rbd/status.h"
 
 namespace rbd_golden {
@@ -46,6 +47,7 @@ class BitHash {
 inline constexpr std::uint64_t kRolloutHash = 0x126e7060b8b58ff0ull;
 inline constexpr std::uint64_t kSo3Hash = 0xb7eaa04a65965558ull;
 inline constexpr std::uint64_t kDetmathHash = 0xe94bc43a65972ff9ull;
+inline constexpr std::uint64_t kStateFitHash = 0x17002d9f5422dc85ull;
 
 inline constexpr std::uint32_t kRolloutSteps = 1000;
 
@@ -136,6 +138,52 @@ inline Outcome detmath_hash() noexcept {
   return {h.value(), rbd::Status::kOk};
 }
 
+// The state fitted (rbd/state_fit.h) to 24 attitudes of the prism's
+// rollout, each turned by a small rotation made of exact integer and float
+// operations, so the inputs are the same bits everywhere; hashes the fitted
+// states at the first and last frame and the two costs.
+inline Outcome state_fit_hash(Workspace& ws) noexcept {
+  constexpr std::uint32_t kFrames = 24;
+  rbd::Status first = rbd::Status::kOk;
+  rbd::Inertia inertia{};
+  const rbd::Mat3 J{{{0.41666666f, 0.0f, 0.0f}, {0.0f, 1.4166666f, 0.0f}, {0.0f, 0.0f, 1.6666666f}}};
+  detail::keep_first_failure(rbd::make_inertia(J, &inertia), &first);
+  const rbd::IntegratorConfig config{1e-3f, 2};
+  const rbd::RigidBodyState initial{{0.5f, -0.5f, 0.5f, 0.5f}, {28.0f, 30.0f, -28.5f}};
+  detail::keep_first_failure(rbd::rollout(initial, inertia, config, kFrames - 1, ws.rollout, kRolloutSteps), &first);
+  rbd::Mat3 seen[kFrames];
+  for (std::uint32_t i = 0; i < kFrames; ++i) {
+    std::uint32_t x = 2654435761u * (i + 1u);
+    float turn[3];
+    for (float& t : turn) {
+      x ^= x >> 15;
+      x *= 0x2c1b3c6du;
+      x ^= x >> 12;
+      t = static_cast<float>(x % 2001u) / 20000.0f - 0.05f;  // [-0.05, 0.05]
+    }
+    rbd::Quat small{};
+    detail::keep_first_failure(rbd::quat_normalize({1.0f, turn[0], turn[1], turn[2]}, &small), &first);
+    const rbd::Quat q = i == 0 ? initial.inertial_q_body : ws.rollout[i - 1].inertial_q_body;
+    seen[i] = rbd::quat_to_matrix(rbd::quat_mul(q, small));
+  }
+  rbd::StateFit fit{};
+  detail::keep_first_failure(rbd::fit_state(seen, kFrames, inertia, config, &fit), &first);
+  BitHash h;
+  const rbd::RigidBodyState* ends[2] = {&fit.first, &fit.last};
+  for (const rbd::RigidBodyState* s : ends) {
+    h.add(s->inertial_q_body.w);
+    h.add(s->inertial_q_body.x);
+    h.add(s->inertial_q_body.y);
+    h.add(s->inertial_q_body.z);
+    h.add(s->pi_body.x);
+    h.add(s->pi_body.y);
+    h.add(s->pi_body.z);
+  }
+  h.add(fit.cost);
+  h.add(fit.initial_cost);
+  return {h.value(), first};
+}
+
 // One golden check: what was expected and what this target computed.
 struct Check {
   const char* name;
@@ -144,13 +192,14 @@ struct Check {
   bool passed() const noexcept { return got.status == rbd::Status::kOk && got.hash == expected; }
 };
 
-inline constexpr int kRuntimeCheckCount = 3;
+inline constexpr int kRuntimeCheckCount = 4;
 
 // Runs the runtime's golden checks into checks[]; returns how many failed.
 inline int run_runtime_checks(Workspace& ws, Check (&checks)[kRuntimeCheckCount]) noexcept {
   checks[0] = {"rollout", kRolloutHash, rollout_hash(ws)};
   checks[1] = {"so3", kSo3Hash, so3_hash()};
   checks[2] = {"detmath", kDetmathHash, detmath_hash()};
+  checks[3] = {"state_fit", kStateFitHash, state_fit_hash(ws)};
   int failed = 0;
   for (const Check& c : checks) {
     failed += c.passed() ? 0 : 1;

@@ -38,6 +38,14 @@ TEST(Determinism, DetmathBitsMatchGolden) {
   EXPECT_EQ(got.hash, rbd_golden::kDetmathHash);
 }
 
+TEST(Determinism, StateFitBitsMatchGolden) {
+  static rbd_golden::Workspace ws;
+  const rbd_golden::Outcome got = rbd_golden::state_fit_hash(ws);
+  print_hash("state_fit", got.hash);
+  EXPECT_STREQ(rbd::status_name(got.status), "ok");
+  EXPECT_EQ(got.hash, rbd_golden::kStateFitHash);
+}
+
 TEST(Determinism, AllRuntimeChecksPassAsTheFirmwareRunsThem) {
   static rbd_golden::Workspace ws;
   rbd_golden::Check checks[rbd_golden::kRuntimeCheckCount]{};

@@ -1,13 +1,13 @@
 // The state from N encoded frames (rbd/state_fit.h): a clean trajectory is
 // recovered, noisy frames predict better than the two-frame estimate, wrong
 // first frames neither trap the start nor bend the fit, bad arguments get
-// statuses, and the result's bits are the same on every build
-// and target (the golden hash below).
+// statuses. The fit's golden bits are checked with the runtime's other
+// golden values (tests/golden/golden_runtime.h: determinism_test and the
+// bare-metal image).
 #include <gtest/gtest.h>
 
 #include <cstdint>
 #include <cstdio>
-#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -165,35 +165,6 @@ TEST(StateFit, RefusesBadArgumentsWithStatuses) {
   EXPECT_EQ(rbd::fit_state(R.data(), 5, scene.inertia, {0.0f, 1}, &fit), rbd::Status::kNonPositiveTimeStep);
   R[3].m[1][2] = std::numeric_limits<float>::quiet_NaN();
   EXPECT_EQ(rbd::fit_state(R.data(), 5, scene.inertia, scene.config, &fit), rbd::Status::kNotFinite);
-}
-
-// The golden bits: FNV-1a 64 of the fitted states' floats for fixed noisy
-// inputs, computed on x86-64 and required of every build and target. A change
-// of the fit's arithmetic changes it: regenerate with the reason in the commit.
-TEST(StateFit, GivesTheSameBitsOnEveryTarget) {
-  const Scene scene;
-  const std::uint32_t n = 24;
-  const auto R = attitudes(scene.states(n), n, 0.05f);
-  rbd::StateFit fit{};
-  ASSERT_EQ(rbd::fit_state(R.data(), n, scene.inertia, scene.config, &fit), rbd::Status::kOk);
-  const float values[] = {fit.first.inertial_q_body.w, fit.first.inertial_q_body.x, fit.first.inertial_q_body.y,
-                          fit.first.inertial_q_body.z, fit.first.pi_body.x,         fit.first.pi_body.y,
-                          fit.first.pi_body.z,         fit.last.inertial_q_body.w,  fit.last.inertial_q_body.x,
-                          fit.last.inertial_q_body.y,  fit.last.inertial_q_body.z,  fit.last.pi_body.x,
-                          fit.last.pi_body.y,          fit.last.pi_body.z,          fit.cost,
-                          fit.initial_cost};
-  std::uint64_t hash = 0xcbf29ce484222325ull;
-  for (float v : values) {
-    std::uint32_t bits = 0;
-    std::memcpy(&bits, &v, sizeof bits);
-    for (int b = 0; b < 4; ++b) {
-      hash ^= (bits >> (8 * b)) & 0xffu;
-      hash *= 0x100000001b3ull;
-    }
-  }
-  std::printf("fit hash 0x%016llx (cost %.9g from %.9g)\n", static_cast<unsigned long long>(hash), fit.cost,
-              fit.initial_cost);
-  EXPECT_EQ(hash, 0xb21e98ea602dfa63ull);
 }
 
 }  // namespace

@@ -53,7 +53,7 @@ rbd_status rbd_estimate_state(rbd_predictor* predictor, const uint8_t* frame_t, 
 rbd_status rbd_encode(rbd_predictor* predictor, const uint8_t* image, size_t image_bytes, float R[9]);
 /* Most frames rbd_estimate_state_fitted takes (its copy of them lives on the
  * stack: 36 bytes a frame). */
-#define RBD_C_MAX_FIT_FRAMES 64u
+#define RBD_C_MAX_FIT_FRAMES 64u /* NOLINT(cppcoreguidelines-macro-usage): a C header, C has no constexpr */
 /* The state fitted to n_frames (3 .. RBD_C_MAX_FIT_FRAMES) encoded attitudes
  * of consecutive frames, oldest first, 9 row-major floats each (rbd_encode's),
  * at the last of them (Predictor::estimate_state_fitted, rbd/state_fit.h). */
