@@ -65,6 +65,9 @@ Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
     } else if (key == "lr") {
       st.lr = v;
       if (!(st.lr > 0.0)) throw std::runtime_error("--schedule stage '" + text + "': lr must be > 0");
+    } else if (key == "lr_decoder") {
+      st.lr_decoder = v;
+      if (!(st.lr_decoder > 0.0)) throw std::runtime_error("--schedule stage '" + text + "': lr_decoder must be > 0");
     } else if (key == "roll") {
       st.rollout_frames = static_cast<std::int64_t>(v);
       if (st.rollout_frames < 3) throw std::runtime_error("--schedule stage '" + text + "': roll must be >= 3");
@@ -91,7 +94,7 @@ Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
       *weight = v;
     } else {
       throw std::runtime_error("--schedule stage '" + text + "': unknown key '" + key +
-                               "' (until, seq, lr, roll, stride, fit_scale, fit_starts, fit_norm, ae_hold, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit, chart)");
+                               "' (until, seq, lr, lr_decoder, roll, stride, fit_scale, fit_starts, fit_norm, ae_hold, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit, chart)");
     }
   }
   if (st.seq_len == 0) st.seq_len = max_seq_len;

@@ -21,6 +21,9 @@
 //               fit_loss; default 1)
 //   fit_norm=1  the fit term per unit of each window's motion (models.h
 //               fit_loss per_motion; default 0)
+//   lr_decoder=X the decoder's Adam learning rate in the stage (default: the
+//               stage's lr); where any stage sets it, the decoder's
+//               parameters form an optimiser group of their own
 //   ae_hold=1   the ae term trains the decoder only: its gradient does not
 //               reach the encoder (models.h LossWeights::ae_decoder_only;
 //               default 0)
@@ -49,6 +52,7 @@ struct Stage {
   bool fit_per_motion = false;      // the fit term per unit of motion
   bool ae_decoder_only = false;     // ae trains the decoder only
   double lr = 0.0;                  // 0: the run's --lr
+  double lr_decoder = 0.0;          // 0: the stage's lr (the decoder's own group only where a stage sets it)
   StageWeights weights;
 };
 

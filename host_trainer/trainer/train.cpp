@@ -539,20 +539,28 @@ LossWeights stage_loss_weights(const Stage& st) {
   return w;
 }
 
-// Adam over every parameter; with lr_inertia > 0, J's parameters (so3)
-// form a second group with that learning rate.
-std::unique_ptr<torch::optim::Adam> make_optimizer(torch::nn::Module& model, const TrainOptions& o) {
+// Adam over every parameter. Group 0 holds the networks; with lr_inertia > 0,
+// J's parameters (so3) form the next group with that learning rate; with
+// decoder_group, the decoder's parameters form the last one (its rate set per
+// stage, the schedule's lr_decoder).
+std::unique_ptr<torch::optim::Adam> make_optimizer(torch::nn::Module& model, const TrainOptions& o, bool decoder_group) {
   const auto options = torch::optim::AdamOptions(o.lr).weight_decay(o.weight_decay);
-  if (o.lr_inertia <= 0.0) return std::make_unique<torch::optim::Adam>(model.parameters(), options);
-  std::vector<Tensor> rest, inertia;
+  if (o.lr_inertia <= 0.0 && !decoder_group) return std::make_unique<torch::optim::Adam>(model.parameters(), options);
+  std::vector<Tensor> rest, inertia, decoder;
   for (const auto& p : model.named_parameters()) {
-    (p.key().rfind("inertia.", 0) == 0 ? inertia : rest).push_back(p.value());
+    const bool is_inertia = o.lr_inertia > 0.0 && p.key().rfind("inertia.", 0) == 0;
+    const bool is_decoder = decoder_group && p.key().rfind("decoder.", 0) == 0;
+    (is_inertia ? inertia : is_decoder ? decoder : rest).push_back(p.value());
   }
-  if (inertia.empty()) throw std::runtime_error("--lr-inertia: this model has no learned J (so3 only)");
+  if (o.lr_inertia > 0.0 && inertia.empty()) throw std::runtime_error("--lr-inertia: this model has no learned J (so3 only)");
+  if (decoder_group && decoder.empty()) throw std::runtime_error("--schedule lr_decoder: this model has no decoder");
   std::vector<torch::optim::OptimizerParamGroup> groups;
   groups.emplace_back(rest, std::make_unique<torch::optim::AdamOptions>(options));
-  groups.emplace_back(inertia,
-                      std::make_unique<torch::optim::AdamOptions>(torch::optim::AdamOptions(o.lr_inertia).weight_decay(0.0)));
+  if (o.lr_inertia > 0.0) {
+    groups.emplace_back(inertia,
+                        std::make_unique<torch::optim::AdamOptions>(torch::optim::AdamOptions(o.lr_inertia).weight_decay(0.0)));
+  }
+  if (decoder_group) groups.emplace_back(decoder, std::make_unique<torch::optim::AdamOptions>(options));
   return std::make_unique<torch::optim::Adam>(std::move(groups), options);
 }
 
@@ -705,7 +713,9 @@ TrainSummary run_training(const TrainOptions& o) {
   fix_true_inertia();
   torch::nn::Module& model = trainee.module();
   model.to(device);
-  const std::unique_ptr<torch::optim::Adam> optimizer_owner = make_optimizer(model, o);
+  const bool decoder_group =
+      std::any_of(stages.begin(), stages.end(), [](const Stage& st) { return st.lr_decoder > 0.0; });
+  const std::unique_ptr<torch::optim::Adam> optimizer_owner = make_optimizer(model, o, decoder_group);
   torch::optim::Adam& optimizer = *optimizer_owner;
   Position pos;
   // Ground truth enters the learning curve only (learning_curve.h).
@@ -811,8 +821,14 @@ TrainSummary run_training(const TrainOptions& o) {
       const auto batch_start = std::chrono::steady_clock::now();
       const Stage& stage = stages[stage_index(stages, pos.windows_seen)];
       const LossWeights stage_w = stage_loss_weights(stage);
-      // Group 0 holds the networks (and J unless --lr-inertia gave it a group).
-      static_cast<torch::optim::AdamOptions&>(optimizer.param_groups()[0].options()).lr(stage.lr > 0.0 ? stage.lr : o.lr);
+      // Group 0 holds the networks (and J unless --lr-inertia gave it a
+      // group, the decoder unless lr_decoder did: the last group).
+      const double stage_lr = stage.lr > 0.0 ? stage.lr : o.lr;
+      static_cast<torch::optim::AdamOptions&>(optimizer.param_groups()[0].options()).lr(stage_lr);
+      if (decoder_group) {
+        static_cast<torch::optim::AdamOptions&>(optimizer.param_groups().back().options())
+            .lr(stage.lr_decoder > 0.0 ? stage.lr_decoder : stage_lr);
+      }
       const std::int64_t g0 = b * global_batch, g1 = std::min(n_windows, g0 + global_batch);
       const std::int64_t mine0 = std::min(g1, g0 + group.rank() * o.batch), mine1 = std::min(g1, mine0 + o.batch);
       const double n_global = static_cast<double>(g1 - g0);

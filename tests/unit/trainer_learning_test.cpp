@@ -610,6 +610,42 @@ std::map<std::string, std::vector<float>> train_and_read(tr::TrainOptions o) {
   return out;
 }
 
+TEST_F(LearningRuns, LrDecoderGivesTheDecoderItsOwnRate) {
+  rbd_test::TinyDataset spec;
+  const std::string data = root_ + "/data";
+  rbd_test::write_tiny_dataset(data, spec);
+  auto run = [&](const std::string& name, const std::string& schedule) {
+    tr::TrainOptions o = options(data, root_ + "/" + name);
+    o.epochs = 1;
+    o.batch = 8;
+    o.seq_len = 4;
+    o.schedule = schedule;
+    return train_and_read(o);
+  };
+  // The same seed: the two runs start from the same weights.
+  const auto start = run("start", "lr=1e-12,ae=1");
+  const auto slow = run("slow", "lr=1e-6,ae=1");
+  const auto fast = run("fast", "lr=1e-6,lr_decoder=1e-2,ae=1");
+  auto moved = [&](const std::map<std::string, std::vector<float>>& m, const std::string& prefix) {
+    double d = 0.0;
+    for (const auto& [name, values] : m) {
+      if (name.rfind("last/" + prefix, 0) != 0) continue;
+      const auto& v0 = start.at(name);
+      for (std::size_t i = 0; i < values.size(); ++i) d += std::abs(static_cast<double>(values[i]) - v0[i]);
+    }
+    return d;
+  };
+  const double enc_slow = moved(slow, "encoder."), enc_fast = moved(fast, "encoder.");
+  const double dec_slow = moved(slow, "decoder."), dec_fast = moved(fast, "decoder.");
+  std::printf("weights moved: encoder %.3g / %.3g, decoder %.3g / %.3g (lr 1e-6 / with lr_decoder 1e-2)\n", enc_slow,
+              enc_fast, dec_slow, dec_fast);
+  EXPECT_GT(dec_fast, 100.0 * dec_slow);
+  EXPECT_LT(enc_fast, 10.0 * enc_slow) << "the encoder keeps the stage's rate";
+  EXPECT_GT(enc_slow, 0.0);
+  EXPECT_NEAR(tr::parse_schedule("ae=1,lr_decoder=3e-4", 9)[0].lr_decoder, 3e-4, 1e-15);
+  EXPECT_THROW(tr::parse_schedule("ae=1,lr_decoder=0", 9), std::runtime_error);
+}
+
 TEST_F(LearningRuns, TheCurveScoresThePredictionAfterAFitWhenTheTrajectoriesAreLongEnough) {
   rbd_test::TinyDataset spec;
   spec.n = 10;
