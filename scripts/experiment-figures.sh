@@ -100,3 +100,12 @@ chart=("$(curve E58-rbd-chart-ranks-then-fit e58-rbd-chart-ranks-then-fit)" "$(c
        "$(curve E41c-fit-from-supervised-47 e41c-start47-fit-starts-norm-lr2e-4)"
        "$(curve E54-scratch-fit-rotate-ae e54-scratch-fit-rotate-ae)" "$(curve E45-scratch-fit e45-scratch-fit-lr2e-4)")
 attitude_figure attitude-chart.png "prism: the fit from the label-free chart (E56-E58) and from scratch" "${chart[@]}"
+# The sixth round (E59-E62): the recipe on the prism and the non-uniform cube.
+round6=("$(curve E59-temporal-chart-then-fit e59-chart-temporal-fit-lr-drop)" "$(curve E58-rank-sum-chart-then-fit e58-rbd-chart-ranks-then-fit)"
+        "E60-cube-nonuniform=$CURVES/cube-nonuniform-e60-chart-recipe.jsonl")
+attitude_figure attitude-recipe.png "the label-free recipe: prism (E58, E59) and non-uniform cube (E60)" "${round6[@]}"
+# The fitted-state prediction and the two-frame one, with the decoder beside the fit (E61, E62).
+"$PLOT" --curves --metric att_pred_fit_mean_deg --x windows_seen --y-label "deg" \
+  --title "prism: predicted attitude from the state fitted to 20 frames (E61, E62)" \
+  --out "$OUT/attitude-predicted-fit.png" "$(curve E61-decoder-at-5e-5 e61-decoder-beside-fit-lr5e-5)" \
+  "$(curve E62-decoder-at-1e-3 e62-decoder-own-rate)"
