@@ -317,10 +317,6 @@ Tensor conservation_loss(SequenceModel& model, const Tensor& R_ae, std::int64_t 
 
 namespace {
 
-// The fit's trajectories: theta (N, 6) = (delta, w) gives frames 0 .. L-1 of
-// the torque-free motion that starts at R_first turned by the small body
-// rotation delta (quaternion (1, delta/2), normalised) with the body angular
-// velocity w / frame_dt (w: the rotation per frame), under J.
 // The fit's initial attitude: q_first turned by theta's delta.
 Tensor fit_initial_attitude(const Tensor& theta, const Tensor& q_first) {
   const Tensor delta = theta.narrow(-1, 0, 3);
@@ -328,6 +324,10 @@ Tensor fit_initial_attitude(const Tensor& theta, const Tensor& q_first) {
   return quat_mul(q_first, q_delta / q_delta.norm(2, -1, true));
 }
 
+// The fit's trajectories: theta (N, 6) = (delta, w) gives frames 0 .. L-1 of
+// the torque-free motion that starts at R_first turned by the small body
+// rotation delta (quaternion (1, delta/2), normalised) with the body angular
+// velocity w / frame_dt (w: the rotation per frame), under J.
 Tensor fit_trajectory(const Tensor& theta, const Tensor& q_first, const Tensor& J, const Tensor& J_inv,
                       double frame_dt, std::int64_t substeps, std::int64_t L) {
   const Tensor q0 = fit_initial_attitude(theta, q_first);
