@@ -80,6 +80,9 @@ Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
     } else if (key == "ae_hold") {
       if (v != 0.0 && v != 1.0) throw std::runtime_error("--schedule stage '" + text + "': ae_hold must be 0 or 1");
       st.ae_decoder_only = v == 1.0;
+    } else if (key == "encoder_eval") {
+      if (v != 0.0 && v != 1.0) throw std::runtime_error("--schedule stage '" + text + "': encoder_eval must be 0 or 1");
+      st.encoder_eval = v == 1.0;
     } else if (key == "fit_starts") {
       st.fit_starts = static_cast<std::int64_t>(v);
       if (st.fit_starts < 1 || st.fit_starts > 16 || static_cast<double>(st.fit_starts) != v) {
@@ -94,7 +97,7 @@ Stage parse_stage(const std::string& text, std::int64_t max_seq_len) {
       *weight = v;
     } else {
       throw std::runtime_error("--schedule stage '" + text + "': unknown key '" + key +
-                               "' (until, seq, lr, lr_decoder, roll, stride, fit_scale, fit_starts, fit_norm, ae_hold, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit, chart)");
+                               "' (until, seq, lr, lr_decoder, roll, stride, fit_scale, fit_starts, fit_norm, ae_hold, encoder_eval, ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit, chart)");
     }
   }
   if (st.seq_len == 0) st.seq_len = max_seq_len;

@@ -27,6 +27,11 @@
 //   ae_hold=1   the ae term trains the decoder only: its gradient does not
 //               reach the encoder (models.h LossWeights::ae_decoder_only;
 //               default 0)
+//   encoder_eval=1 the encoder runs in evaluation mode in the stage: its
+//               BatchNorm layers normalise with their running statistics
+//               and leave them as they are (default 0). With ae_hold and no
+//               term that reaches the encoder, a decoder stage then leaves
+//               the encoder exactly as it was (experiments.md E63)
 //   ae, dyn, latent_r, latent_pi, spread, rotate, consensus, conservation, fit, chart
 //               loss weights (default 0)
 #pragma once
@@ -51,6 +56,7 @@ struct Stage {
   std::int64_t fit_starts = 1;      // the fit's starts per window
   bool fit_per_motion = false;      // the fit term per unit of motion
   bool ae_decoder_only = false;     // ae trains the decoder only
+  bool encoder_eval = false;        // the encoder in evaluation mode (BatchNorm statistics held)
   double lr = 0.0;                  // 0: the run's --lr
   double lr_decoder = 0.0;          // 0: the stage's lr (the decoder's own group only where a stage sets it)
   StageWeights weights;

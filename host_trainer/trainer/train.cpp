@@ -539,6 +539,21 @@ LossWeights stage_loss_weights(const Stage& st) {
   return w;
 }
 
+// Training mode for the whole model, then the stage's exception: with
+// encoder_eval the encoder's BatchNorm layers normalise with their running
+// statistics and leave them as they are.
+void set_stage_modes(torch::nn::Module& model, const Stage& st) {
+  model.train();
+  if (!st.encoder_eval) return;
+  for (const auto& child : model.named_children()) {
+    if (child.key() == "encoder") {
+      child.value()->eval();
+      return;
+    }
+  }
+  throw std::runtime_error("--schedule encoder_eval: this model has no encoder");
+}
+
 // Adam over every parameter. Group 0 holds the networks; with lr_inertia > 0,
 // J's parameters (so3) form the next group with that learning rate; with
 // decoder_group, the decoder's parameters form the last one (its rate set per
@@ -821,6 +836,7 @@ TrainSummary run_training(const TrainOptions& o) {
       const auto batch_start = std::chrono::steady_clock::now();
       const Stage& stage = stages[stage_index(stages, pos.windows_seen)];
       const LossWeights stage_w = stage_loss_weights(stage);
+      set_stage_modes(model, stage);
       // Group 0 holds the networks (and J unless --lr-inertia gave it a
       // group, the decoder unless lr_decoder did: the last group).
       const double stage_lr = stage.lr > 0.0 ? stage.lr : o.lr;

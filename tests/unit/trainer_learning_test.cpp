@@ -646,6 +646,50 @@ TEST_F(LearningRuns, LrDecoderGivesTheDecoderItsOwnRate) {
   EXPECT_THROW(tr::parse_schedule("ae=1,lr_decoder=0", 9), std::runtime_error);
 }
 
+// A decoder stage (ae_hold) moves the encoder through its BatchNorm running
+// statistics unless the encoder runs in evaluation mode (experiments.md E63).
+TEST_F(LearningRuns, EncoderEvalLeavesTheEncoderExactlyAsItWas) {
+  rbd_test::TinyDataset spec;
+  const std::string data = root_ + "/data";
+  rbd_test::write_tiny_dataset(data, spec);
+  auto run = [&](const std::string& name, const std::string& schedule, const std::string& init_from) {
+    tr::TrainOptions o = options(data, root_ + "/" + name);
+    o.epochs = 1;
+    o.batch = 8;
+    o.seq_len = 4;
+    o.schedule = schedule;
+    o.init_from = init_from;
+    return train_and_read(o);
+  };
+  const auto start = run("start", "ae=1", "");
+  const auto held = run("held", "ae=1,ae_hold=1,encoder_eval=1,lr_decoder=1e-3", root_ + "/start");
+  const auto drifted = run("drifted", "ae=1,ae_hold=1,lr_decoder=1e-3", root_ + "/start");
+  double held_encoder = 0.0, drifted_statistics = 0.0, drifted_weights = 0.0, held_decoder = 0.0;
+  for (const auto& [name, v0] : start) {
+    if (name.rfind("last/", 0) != 0) continue;
+    const bool encoder = name.rfind("last/encoder.", 0) == 0, decoder = name.rfind("last/decoder.", 0) == 0;
+    const bool statistic =  // BatchNorm's buffers
+        name.find("running_") != std::string::npos || name.find("num_batches_tracked") != std::string::npos;
+    for (std::size_t i = 0; i < v0.size(); ++i) {
+      const double dh = std::abs(static_cast<double>(held.at(name)[i]) - v0[i]);
+      const double dd = std::abs(static_cast<double>(drifted.at(name)[i]) - v0[i]);
+      if (encoder) held_encoder += dh;
+      if (encoder && statistic) drifted_statistics += dd;
+      if (encoder && !statistic) drifted_weights += dd;
+      if (decoder) held_decoder += dh;
+    }
+  }
+  std::printf("encoder moved: held %.3g; drifted statistics %.3g, weights %.3g; decoder (held) %.3g\n", held_encoder,
+              drifted_statistics, drifted_weights, held_decoder);
+  EXPECT_EQ(held_encoder, 0.0) << "weights and BatchNorm statistics alike";
+  EXPECT_GT(drifted_statistics, 0.0) << "without encoder_eval the statistics move";
+  EXPECT_EQ(drifted_weights, 0.0) << "ae_hold: no gradient reaches the encoder's weights";
+  EXPECT_GT(held_decoder, 0.0);
+  EXPECT_TRUE(tr::parse_schedule("ae=1,encoder_eval=1", 9)[0].encoder_eval);
+  EXPECT_FALSE(tr::parse_schedule("ae=1", 9)[0].encoder_eval);
+  EXPECT_THROW(tr::parse_schedule("ae=1,encoder_eval=2", 9), std::runtime_error);
+}
+
 TEST_F(LearningRuns, TheCurveScoresThePredictionAfterAFitWhenTheTrajectoriesAreLongEnough) {
   rbd_test::TinyDataset spec;
   spec.n = 10;
@@ -704,7 +748,8 @@ TEST_F(LearningRuns, NoGroundTruthReachesTrainingButTheDiagnosticUsesIt) {
   }
   // The paper's losses with the spread prior, a curriculum with J's own rate,
   // one with every self-supervised term and stage field, and the chart recipe
-  // with the decoder trained beside it (ae_hold).
+  // (the decoder beside the chart and the fit at its own rate, then a decoder
+  // stage with the encoder in evaluation mode).
   for (int variant = 0; variant < 4; ++variant) {
     tr::TrainOptions a = base(data, "a" + std::to_string(variant)), b = base(scrambled, "b" + std::to_string(variant));
     if (variant == 0) {
@@ -719,7 +764,10 @@ TEST_F(LearningRuns, NoGroundTruthReachesTrainingButTheDiagnosticUsesIt) {
           "stride=2,ae=1,dyn=1,latent_r=1";
     } else {
       a.chart = b.chart = chart;
-      a.schedule = b.schedule = "until=16,stride=2,chart=1,ae=1,ae_hold=1; fit=1,fit_starts=2,fit_norm=1,spread=1,ae=1,ae_hold=1";
+      a.schedule = b.schedule =
+          "until=16,stride=2,chart=1,ae=1,ae_hold=1,lr_decoder=1e-3; "
+          "until=32,fit=1,fit_starts=2,fit_norm=1,spread=1,ae=1,ae_hold=1,lr_decoder=1e-3; "
+          "seq=3,ae=1,ae_hold=1,encoder_eval=1,lr_decoder=1e-3";
     }
     const auto ma = train_and_read(a), mb = train_and_read(b);
     ASSERT_EQ(ma.size(), mb.size());
