@@ -104,6 +104,13 @@ attitude_figure attitude-chart.png "prism: the fit from the label-free chart (E5
 round6=("$(curve E59-temporal-chart-then-fit e59-chart-temporal-fit-lr-drop)" "$(curve E58-rank-sum-chart-then-fit e58-rbd-chart-ranks-then-fit)"
         "E60-cube-nonuniform=$CURVES/cube-nonuniform-e60-chart-recipe.jsonl")
 attitude_figure attitude-recipe.png "the label-free recipe: prism (E58, E59) and non-uniform cube (E60)" "${round6[@]}"
+# The seventh round (E65): the recipe as one command, its decoder beside the fit at 1e-3.
+round7=("$(curve E65-reproduce-chart e65-reproduce-chart)" "$(curve E59-temporal-chart-then-fit e59-chart-temporal-fit-lr-drop)")
+attitude_figure attitude-reproduce.png "prism: ./rbd reproduce --recipe chart (E65) against E59" "${round7[@]}"
+"$PLOT" --curves --metric ae_mse_x1e3 --x windows_seen --y-label "x1e-3" \
+  --title "prism: reconstruction with the decoder at its own rate from the start (E65) and after E59 (E61, E62)" \
+  --out "$OUT/reconstruction-reproduce.png" "$(curve E65-reproduce-chart e65-reproduce-chart)" \
+  "$(curve E61-decoder-at-5e-5 e61-decoder-beside-fit-lr5e-5)" "$(curve E62-decoder-at-1e-3 e62-decoder-own-rate)"
 # The fitted-state prediction and the two-frame one, with the decoder beside the fit (E61, E62).
 "$PLOT" --curves --metric att_pred_fit_mean_deg --x windows_seen --y-label "deg" \
   --title "prism: predicted attitude from the state fitted to 20 frames (E61, E62)" \

@@ -1,10 +1,15 @@
 #!/usr/bin/env python3
 """Write models/README.md from the shipped models' runs and reports.
 
-For each body B it reads runs/B-so3/{config.json,metrics.jsonl,eval-test.json},
-data/B/meta.json and models/B.report.json (Python standard library only), and
-prints one section with the dataset, the commands, the training time and the
-quantisation report. Usage: scripts/models-readme.py > models/README.md
+For each body B it reads the run named in models/B.report.json ("run":
+runs/B-so3 for the paper's recipe, runs/B-so3-chart for the label-free chart
+recipe), its config.json, metrics.jsonl or learning_curve.jsonl and
+eval-test.json, data/B/meta.json and the report (Python standard library
+only), and prints one section with the dataset, the training time, the
+evaluation and the quantisation report.
+
+Usage: scripts/models-readme.py > models/README.md
+       scripts/models-readme.py --body B   (B's section only)
 """
 import json
 import os
@@ -25,39 +30,79 @@ def metrics(path):
         return [json.loads(line) for line in f if line.strip()]
 
 
+def dataset_line(b, meta, rep):
+    return ("- Dataset `data/%s`: %d trajectories × %d frames, Δt = %g s, seed %s, |Π₀| = %g; "
+            "J source: %s. Hash `%s` (recorded in the model's provenance)."
+            % (b, meta["n"], meta["steps"] + 1, meta["dt"], meta.get("seed"), meta["initial_conditions"]["pi_norm"],
+               meta.get("J_source", "?"), rep["dataset_hash"]))
+
+
+def moments_text(ev):
+    pm = ev["principal_moments"]
+    return "%s against the true %s (max relative error %.1f %%)" % (
+        " / ".join("%.3f" % x for x in pm["learned"]), " / ".join("%.3f" % x for x in pm["true"]),
+        100 * pm["max_rel_error"])
+
+
+def chart_training_lines(b, run, cfg, ev, checkpoint):
+    # The training up to the exported checkpoint: the epochs of metrics.jsonl
+    # up to the last best one (best) or all of them (last).
+    epochs = metrics(os.path.join(run, "metrics.jsonl"))
+    if checkpoint == "best":
+        end = [e for e in epochs if e.get("best")][-1]["epoch"]
+        epochs = [e for e in epochs if e["epoch"] <= end]
+    train_s = sum(e["train_seconds"] for e in epochs)
+    windows = sum(e["windows_per_s"] * e["train_seconds"] for e in epochs)
+    threads = sorted({e["threads"] for e in epochs})
+    enc = ev["latent_attitude_error_deg"]["encoder"]
+    return [
+        "- Training: the label-free chart recipe (`rbd-chart`, then `rbd-train --chart` with the schedule `%s`); "
+        "the exported `checkpoint_%s.pt` is epoch %d, after %s windows and %.1f minutes of training, %s "
+        "thread(s), batch %d, seed %d, on %s."
+        % (cfg["schedule"], checkpoint, epochs[-1]["epoch"], format(int(round(windows)), ","), train_s / 60.0,
+           "/".join(str(t) for t in threads), cfg["batch"], cfg["seed"], MACHINE),
+        "- Evaluation (`rbd-eval --checkpoint %s`, LibTorch, %d test trajectories, from frames 0 and 1): "
+        "pixel MSE ×1e3 **%.2f ± %.2f** (autoencoder floor %.2f); latent attitude error after alignment, "
+        "mean %.1f°, median %.1f°; learned principal moments %s."
+        % (checkpoint, ev["trajectories"], ev["pixel_mse_x1e3"]["mean"], ev["pixel_mse_x1e3"]["std"],
+           ev["autoencoder_pixel_mse_x1e3"], enc["mean"], enc.get("median", float("nan")), moments_text(ev)),
+    ]
+
+
 def section(b):
-    run = "runs/%s-so3" % b
+    rep = load(os.path.join("models", "%s.report.json" % b))
+    run = rep.get("run", "runs/%s-so3" % b)
     cfg = load(os.path.join(run, "config.json"))
     meta = load(os.path.join("data", b, "meta.json"))
-    rep = load(os.path.join("models", "%s.report.json" % b))
     ev = load(os.path.join(run, "eval-test.json"))
+    if cfg.get("chart"):
+        out = ["## %s\n" % b, dataset_line(b, meta, rep)] + chart_training_lines(b, run, cfg, ev, rep.get("checkpoint", "last"))
+        return "\n".join(out + [""] + quantisation_lines(b, rep))
     epochs = metrics(os.path.join(run, "metrics.jsonl"))
     best = [e for e in epochs if e.get("best")][-1]
     train_s = sum(e["train_seconds"] for e in epochs if e["epoch"] <= best["epoch"])
     windows = sum(e["windows_per_s"] * e["train_seconds"] for e in epochs if e["epoch"] <= best["epoch"])
     threads = sorted({e["threads"] for e in epochs})
-    pm = ev["principal_moments"]
-    f = rep["files"]
-    mse = rep["pixel_mse_x1e3"]
-    lat = rep["int8_vs_f32_latent_attitude_deg"]
-    out = []
-    out.append("## %s\n" % b)
-    out.append("- Dataset `data/%s`: %d trajectories × %d frames, Δt = %g s, seed %s, |Π₀| = %g; "
-               "J source: %s. Hash `%s` (recorded in the model's provenance)."
-               % (b, meta["n"], meta["steps"] + 1, meta["dt"], meta.get("seed"), meta["initial_conditions"]["pi_norm"],
-                  meta.get("J_source", "?"), rep["dataset_hash"]))
+    out = ["## %s\n" % b, dataset_line(b, meta, rep)]
     out.append("- Training: %d epoch(s), %s windows, %.1f minutes of training at %.0f windows/s, %s thread(s), "
                "batch %d, seed %d, on %s. The export uses `checkpoint_best.pt` (epoch %d, lowest validation "
                "L_dyn)." % (best["epoch"], format(int(round(windows)), ","), train_s / 60.0, windows / train_s,
                            "/".join(str(t) for t in threads), cfg["batch"], cfg["seed"], MACHINE, best["epoch"]))
     out.append("- Evaluation (`rbd-eval`, LibTorch, %d test trajectories): pixel MSE ×1e3 **%.2f ± %.2f** "
                "(autoencoder floor %.2f); latent attitude error after alignment %.0f°; learned principal "
-               "moments %s against the true %s (max relative error %.0f %%)."
+               "moments %s."
                % (ev["trajectories"], ev["pixel_mse_x1e3"]["mean"], ev["pixel_mse_x1e3"]["std"],
                   ev["autoencoder_pixel_mse_x1e3"], ev["latent_attitude_error_deg"]["encoder"]["mean"],
-                  " / ".join("%.3f" % x for x in pm["learned"]), " / ".join("%.3f" % x for x in pm["true"]),
-                  100 * pm["max_rel_error"]))
+                  moments_text(ev)))
     out.append("")
+    return "\n".join(out + quantisation_lines(b, rep))
+
+
+def quantisation_lines(b, rep):
+    f = rep["files"]
+    mse = rep["pixel_mse_x1e3"]
+    lat = rep["int8_vs_f32_latent_attitude_deg"]
+    out = []
     out.append("| quantisation report (`models/%s.report.json`, %d test trajectories) | value |"
                % (b, mse["trajectories"]))
     out.append("|---|---|")
@@ -73,10 +118,15 @@ def section(b):
     out.append("| arena bytes, float32 / int8 | %s / %s |"
                % (format(rep["arena_bytes"]["f32"], ","), format(rep["arena_bytes"]["int8"], ",")))
     out.append("")
-    return "\n".join(out)
+    return out
 
 
 def main():
+    if len(sys.argv) == 3 and sys.argv[1] == "--body" and sys.argv[2] in BODIES:
+        print(section(sys.argv[2]))
+        return
+    if len(sys.argv) != 1:
+        sys.exit("usage: scripts/models-readme.py [--body %s]" % "|".join(BODIES))
     print("""# Shipped models
 
 Twelve models, a float32 and an int8 file for each of the six bodies,

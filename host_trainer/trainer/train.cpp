@@ -539,6 +539,15 @@ LossWeights stage_loss_weights(const Stage& st) {
   return w;
 }
 
+// Before each step: every gradient undefined, not zero, so that a parameter
+// that no term of the step reaches (the encoder in a decoder stage, J in the
+// chart stage) is skipped by Adam. A zero gradient would still move it: Adam
+// applies its running moments and the weight decay, whose normalised step is
+// about lr per step towards zero (experiments.md E65).
+void drop_gradients(std::vector<Tensor>& params) {
+  for (auto& p : params) p.mutable_grad() = Tensor();
+}
+
 // Training mode for the whole model, then the stage's exception: with
 // encoder_eval the encoder's BatchNorm layers normalise with their running
 // statistics and leave them as they are.
@@ -849,7 +858,7 @@ TrainSummary run_training(const TrainOptions& o) {
       const std::int64_t mine0 = std::min(g1, g0 + group.rank() * o.batch), mine1 = std::min(g1, mine0 + o.batch);
       const double n_global = static_cast<double>(g1 - g0);
       const std::int64_t part_size = (o.batch + o.micro_batches - 1) / o.micro_batches;
-      optimizer.zero_grad();
+      drop_gradients(params);
       Accumulator step;
       bool good = true;
       for (std::int64_t p0 = mine0; p0 < mine1 && good; p0 += part_size) {
@@ -872,11 +881,15 @@ TrainSummary run_training(const TrainOptions& o) {
         // One all-reduce of every gradient, then one of the step's figures:
         // loss sums, window count, "a rank had a non-finite loss", and rank
         // 0's "time is up", so that every rank takes the same decisions.
+        // A parameter no rank's loss reached keeps no gradient (drop_gradients).
         std::vector<Tensor> grads;
+        std::vector<float> reached;
         for (auto& p : params) {
+          reached.push_back(p.grad().defined() ? 1.0f : 0.0f);
           if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
           grads.push_back(p.grad().flatten());
         }
+        grads.push_back(torch::tensor(reached).to(grads.front().device()));
         Tensor flat = torch::cat(grads).to(torch::kCPU).contiguous();
         group.all_reduce_sum(flat);
         std::int64_t offset = 0;
@@ -884,6 +897,9 @@ TrainSummary run_training(const TrainOptions& o) {
           const std::int64_t n = p.numel();
           p.mutable_grad().copy_(flat.narrow(0, offset, n).view_as(p));
           offset += n;
+        }
+        for (std::size_t i = 0; i < params.size(); ++i) {
+          if (flat[offset + static_cast<std::int64_t>(i)].item<float>() == 0.0f) params[i].mutable_grad() = Tensor();
         }
         std::vector<double> values(step.sums, step.sums + kTerms);
         values.insert(values.end(), {step.count, good ? 0.0 : 1.0, writer && time_is_up() ? 1.0 : 0.0});

@@ -685,6 +685,34 @@ TEST_F(LearningRuns, EncoderEvalLeavesTheEncoderExactlyAsItWas) {
   EXPECT_GT(drifted_statistics, 0.0) << "without encoder_eval the statistics move";
   EXPECT_EQ(drifted_weights, 0.0) << "ae_hold: no gradient reaches the encoder's weights";
   EXPECT_GT(held_decoder, 0.0);
+  // The same inside one run: after a stage that trained the encoder, Adam
+  // holds moments for it and the weight decay is on. A zero gradient would
+  // still move it (the moments, and the decay's normalised step of about lr);
+  // no gradient at all does not. The first epoch is stage 0 exactly; one run
+  // stops there, the other goes on through stage 1 in the same process.
+  const std::int64_t windows_per_epoch = 7 * (10 - 4 + 1);  // 7 training trajectories of 10 frames
+  auto staged = [&](const std::string& name, std::int64_t epochs) {
+    tr::TrainOptions o = options(data, root_ + "/" + name);
+    o.epochs = epochs;
+    o.batch = 8;
+    o.seq_len = 4;
+    o.schedule = "until=" + std::to_string(windows_per_epoch) + ",ae=1; ae=1,ae_hold=1,encoder_eval=1,lr_decoder=1e-3";
+    EXPECT_GT(o.weight_decay, 0.0);
+    return train_and_read(o);
+  };
+  const auto after_stage0 = staged("stage0", 1), after_stage1 = staged("stage1", 2);
+  double staged_encoder = 0.0, staged_decoder = 0.0;
+  for (const auto& [name, v0] : after_stage0) {
+    if (name.rfind("last/", 0) != 0) continue;
+    for (std::size_t i = 0; i < v0.size(); ++i) {
+      const double d = std::abs(static_cast<double>(after_stage1.at(name)[i]) - v0[i]);
+      if (name.rfind("last/encoder.", 0) == 0) staged_encoder += d;
+      if (name.rfind("last/decoder.", 0) == 0) staged_decoder += d;
+    }
+  }
+  std::printf("after a stage that trained it: encoder moved %.3g, decoder %.3g\n", staged_encoder, staged_decoder);
+  EXPECT_EQ(staged_encoder, 0.0) << "Adam must skip the parameters that no term reaches";
+  EXPECT_GT(staged_decoder, 0.0);
   EXPECT_TRUE(tr::parse_schedule("ae=1,encoder_eval=1", 9)[0].encoder_eval);
   EXPECT_FALSE(tr::parse_schedule("ae=1", 9)[0].encoder_eval);
   EXPECT_THROW(tr::parse_schedule("ae=1,encoder_eval=2", 9), std::runtime_error);
