@@ -103,3 +103,17 @@ function(flight_predicted out_var line)
   endif()
   set(${out_var} "${list}" PARENT_SCOPE)
 endfunction()
+
+# flight_check_summary(SUMMARY CHECK...): each CHECK is FIELD.PATH=EXPR; the
+# summary line's field must equal the integer expression.
+function(flight_check_summary summary)
+  foreach(check IN LISTS ARGN)
+    string(REGEX MATCH "^([^=]+)=(.*)$" _ "${check}")
+    math(EXPR value_expected "${CMAKE_MATCH_2}")
+    string(REPLACE "." ";" path "${CMAKE_MATCH_1}")
+    flight_field(value "${summary}" summary ${path})
+    if(NOT value STREQUAL value_expected)
+      message(FATAL_ERROR "summary ${CMAKE_MATCH_1} is ${value}, expected ${value_expected}: ${summary}")
+    endif()
+  endforeach()
+endfunction()
