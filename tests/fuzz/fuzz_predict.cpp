@@ -1,12 +1,16 @@
-// libFuzzer harness: the committed models, fixed, with fuzzed frames, states
-// and rotations.
+// libFuzzer harness: prediction. Six fixed tiny models (tiny_models.h,
+// built at start-up, microseconds per call) with fuzzed frames, states and
+// rotations.
 //
 // Input layout (missing bytes read as zero):
-//   [0]      model: 0 test.int8, 1 test.f32, 2 prism.int8, 3 prism.f32 (mod 4)
+//   [0]      model (mod 6): 0 small.int8, 1 small.f32, 2 mini.int8,
+//            3 mini.f32, 4 small.int8 without a decoder, 5 mini.f32
+//            without a decoder (images 4x4x3 for small, 8x8x3 for mini)
 //   [1]      flags: bits 0-1 frame size (0, 1 exact; 2 short; 3 long by [2]),
 //            bit 2 second frame = first, bit 3 rollout capacity one short,
-//            bit 4 decode buffer of the wrong size, bit 5 decode the
-//            estimated rotation rather than bytes [32, 68)
+//            bit 4 decode buffer of the wrong size (by [2]; bit 6 long,
+//            else short), bit 5 decode the estimated rotation rather than
+//            bytes [32, 68)
 //   [2]      size error in bytes for the mismatch cases (1 + value)
 //   [3]      rollout steps (mod 65; 0 must be refused)
 //   [4, 32)  initial state for rollout: q (w, x, y, z), pi (x, y, z), raw float bits
@@ -22,32 +26,34 @@
 #include <cstdio>
 #include <cstring>
 #include <memory>
+#include <vector>
 
 #include "fuzz_common.h"
 #include "rbd/model.h"
 #include "rbd/predictor.h"
 #include "rbd/status.h"
-
-#ifndef RBD_FUZZ_SOURCE_DIR
-#error "RBD_FUZZ_SOURCE_DIR must name the source tree (tests/fuzz/CMakeLists.txt sets it)"
-#endif
+#include "tiny_models.h"
 
 namespace {
 
 using rbd::Status;
+using rbd_fuzz::Geometry;
 
-constexpr int kModels = 4;
-const char* const kModelPaths[kModels] = {
-    RBD_FUZZ_SOURCE_DIR "/tests/golden/models/test.int8.rbdm",
-    RBD_FUZZ_SOURCE_DIR "/tests/golden/models/test.f32.rbdm",
-    RBD_FUZZ_SOURCE_DIR "/models/prism.int8.rbdm",
-    RBD_FUZZ_SOURCE_DIR "/models/prism.f32.rbdm",
+struct TinySpec {
+  Geometry geometry;
+  bool int8;
+  bool decoder;
+};
+constexpr int kModels = 6;
+constexpr TinySpec kSpecs[kModels] = {
+    {Geometry::kSmall, true, true},  {Geometry::kSmall, false, true}, {Geometry::kMini, true, true},
+    {Geometry::kMini, false, true},  {Geometry::kSmall, true, false}, {Geometry::kMini, false, false},
 };
 
-constexpr std::size_t kMaxModelBytes = 1u << 20;
+constexpr std::size_t kMaxModelBytes = 16u * 1024u;
 alignas(16) std::uint8_t g_model_bytes[kModels][kMaxModelBytes];
 rbd::Model g_models[kModels];
-alignas(16) std::uint8_t g_arena[kModels][256 * 1024];
+alignas(16) std::uint8_t g_arena[kModels][4 * 1024];
 rbd::Predictor g_predictors[kModels];
 
 constexpr std::size_t kHeader = 68;
@@ -80,14 +86,14 @@ std::unique_ptr<std::uint8_t[]> frame(const std::uint8_t* data, std::size_t size
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
   for (int i = 0; i < kModels; ++i) {
-    std::FILE* f = std::fopen(kModelPaths[i], "rb");
-    RBD_FUZZ_CHECK(f != nullptr, kModelPaths[i]);
-    const std::size_t n = std::fread(g_model_bytes[i], 1, kMaxModelBytes, f);
-    RBD_FUZZ_CHECK(std::feof(f) != 0 && n > 0u, "model file empty or above 1 MiB");
-    std::fclose(f);
-    RBD_FUZZ_CHECK(rbd::load_model(g_model_bytes[i], n, &g_models[i]) == Status::kOk, "a committed model does not load");
+    const TinySpec& spec = kSpecs[i];
+    const std::vector<std::uint8_t> bytes = rbd_fuzz::make_tiny_model(spec.geometry, spec.int8, spec.decoder);
+    RBD_FUZZ_CHECK(bytes.size() <= kMaxModelBytes, "a tiny model above 16 kB");
+    std::memcpy(g_model_bytes[i], bytes.data(), bytes.size());
+    RBD_FUZZ_CHECK(rbd::load_model(g_model_bytes[i], bytes.size(), &g_models[i]) == Status::kOk,
+                   "a tiny model does not load");
     RBD_FUZZ_CHECK(g_predictors[i].init(g_models[i], g_arena[i], sizeof g_arena[i]) == Status::kOk,
-                   "a committed model needs a larger arena");
+                   "a tiny model needs a larger arena");
   }
   return 0;
 }
@@ -118,9 +124,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (passed != n) {
     RBD_FUZZ_CHECK(es == Status::kImageMismatch, "estimate_state accepted a wrongly sized image");
   } else {
-    RBD_FUZZ_CHECK(es == Status::kOk || es == Status::kZeroNorm || es == Status::kParallelVectors ||
-                       es == Status::kNotFinite,
-                   "estimate_state returned an undocumented status");
+    RBD_FUZZ_CHECK(rbd_fuzz::estimate_status(es), "estimate_state returned an undocumented status");
   }
   if (es == Status::kOk) {
     rbd_fuzz::check_estimate(est);
@@ -149,7 +153,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       RBD_FUZZ_CHECK(raw[i] == 0xA5u, "rollout refused a short buffer but wrote to it");
     }
   } else {
-    RBD_FUZZ_CHECK(rs == Status::kOk || rs == Status::kNotFinite || rs == Status::kZeroNorm,
+    RBD_FUZZ_CHECK(rbd_fuzz::rollout_status(rs) && rs != Status::kNonPositiveTimeStep,
                    "rollout returned an undocumented status");
   }
   if (rs == Status::kOk) {
@@ -157,7 +161,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   if (es == Status::kOk && steps > 0u) {
     const Status r2 = predictor.rollout(est.state(), steps, out, steps);
-    RBD_FUZZ_CHECK(r2 == Status::kOk || r2 == Status::kNotFinite || r2 == Status::kZeroNorm,
+    RBD_FUZZ_CHECK(rbd_fuzz::rollout_status(r2) && r2 != Status::kNonPositiveTimeStep,
                    "rollout of an estimated state returned an undocumented status");
     if (r2 == Status::kOk) {
       rbd_fuzz::check_rollout(out, steps);

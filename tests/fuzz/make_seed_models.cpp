@@ -1,158 +1,272 @@
-// Writes small valid model files into a directory: seeds for
-// fuzz_model_load next to the committed paper-size models. A 4x4x3 image
-// and every layer kind (conv with padding, ELU, ReLU, sigmoid, channel
-// affine, max-pool, dense, up-sampling; the int8 encoder's float-output
-// dense layer), float32 and int8, with and without a decoder: a few hundred
-// bytes each, so that mutations reach the verifier's checks quickly.
+// Writes the seeds of fuzz_model_load and fuzz_model_run into a directory:
+//   - the tiny valid models of tiny_models.h, both geometries, float32 and
+//     int8, with and without a decoder (small.*.rbdm, mini.*.rbdm), and the
+//     small geometry with a wider encoder (small.wide.*.rbdm);
+//   - defect seeds (defect.*.rbdm): a tiny model with one thing wrong, each
+//     rejected by a different check of the verifier: every parameter vector
+//     left out or one element short, and one field changed in place (a
+//     kernel, stride, factor, shape, quantisation, float, J, dt, ...).
+// Mutations of valid models rarely reach the deeper checks, whose inputs
+// must be consistent everywhere else; the defect seeds start there.
 //
 //   make_seed_models OUT_DIR
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
+#include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
 #include "rbd/model.h"
-#include "rbd_model_generated.h"
+#include "tiny_models.h"
 
 namespace {
 
 namespace fbs = rbd::schema;
-using flatbuffers::FlatBufferBuilder;
-using flatbuffers::Offset;
+using rbd_fuzz::Geometry;
+using rbd_fuzz::Variant;
 
-struct Rng {
-  std::uint32_t x;
-  std::uint32_t next() {
-    x = x * 1664525u + 1013904223u;
-    return x >> 8;
+// load_model on a 4-byte aligned copy.
+rbd::Status verify(const std::vector<std::uint8_t>& bytes, rbd::ModelCheck* why) {
+  std::vector<std::uint32_t> aligned((bytes.size() + 3u) / 4u);
+  std::memcpy(aligned.data(), bytes.data(), bytes.size());
+  rbd::Model model;
+  return rbd::load_model(reinterpret_cast<const std::uint8_t*>(aligned.data()), bytes.size(), &model, why);
+}
+
+bool write_file(const std::string& path, const std::vector<std::uint8_t>& bytes) {
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  const bool written = f != nullptr && std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
+  if (f == nullptr || std::fclose(f) != 0 || !written) {
+    std::fprintf(stderr, "cannot write %s\n", path.c_str());
+    return false;
   }
-  float uniform(float lo, float hi) { return lo + (hi - lo) * static_cast<float>(next() % 65536u) / 65535.0f; }
-  std::int8_t weight() { return static_cast<std::int8_t>(static_cast<int>(next() % 255u) - 127); }
+  return true;
+}
+
+// --- Changes in place: each returns false where the model has nothing to change.
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+// The first layer of a kind in the encoder, then the decoder.
+fbs::Layer* find_layer(fbs::Model* m, fbs::LayerParams kind) {
+  for (fbs::Network* net : {m->mutable_encoder(), m->mutable_decoder()}) {
+    if (net == nullptr) continue;
+    auto* layers = net->mutable_layers();
+    for (flatbuffers::uoffset_t i = 0; i < layers->size(); ++i) {
+      if (layers->GetMutableObject(i)->params_type() == kind) return layers->GetMutableObject(i);
+    }
+  }
+  return nullptr;
+}
+
+template <typename P>
+P* find(fbs::Model* m, fbs::LayerParams kind) {
+  fbs::Layer* layer = find_layer(m, kind);
+  return layer == nullptr ? nullptr : static_cast<P*>(layer->mutable_params());
+}
+
+template <typename V, typename T>
+bool set0(V* v, T value) {
+  if (v == nullptr || v->size() == 0u) return false;
+  v->Mutate(0, value);
+  return true;
+}
+
+using Change = std::function<bool(fbs::Model*)>;
+struct Defect {
+  const char* name;
+  Change change;
 };
 
-struct Builder {
-  FlatBufferBuilder fbb;
+#define RBD_LAYER(P, KIND, BODY) \
+  [](fbs::Model* m) { auto* p = find<fbs::P>(m, fbs::LayerParams::KIND); return p != nullptr && (BODY); }
+#define RBD_OUTPUT(KIND, BODY) \
+  [](fbs::Model* m) { fbs::Layer* l = find_layer(m, fbs::LayerParams::KIND); return l != nullptr && (BODY); }
+
+std::vector<Defect> defects() {
+  using I32 = std::numeric_limits<std::int32_t>;
+  return {
+      {"format_version", [](fbs::Model* m) { return m->mutate_format_version(2); }},
+      {"number_type", [](fbs::Model* m) { return m->mutate_number_type(static_cast<fbs::NumberType>(2)); }},
+      {"image_height_0", [](fbs::Model* m) { return m->mutable_image()->mutate_height(0); }},
+      {"image_width_1025", [](fbs::Model* m) { return m->mutable_image()->mutate_width(1025); }},
+      {"image_width_5", [](fbs::Model* m) { return m->mutable_image()->mutate_width(5); }},
+      {"image_height_5", [](fbs::Model* m) { return m->mutable_image()->mutate_height(5); }},
+      {"image_channels_5", [](fbs::Model* m) { return m->mutable_image()->mutate_channels(5); }},
+      {"pixel_scale_nan", [](fbs::Model* m) { return m->mutable_image()->mutate_pixel_scale(kNaN); }},
+      {"pixel_offset_nan", [](fbs::Model* m) { return m->mutable_image()->mutate_pixel_offset(kNaN); }},
+      {"pixel_offset_half", [](fbs::Model* m) { return m->mutable_image()->mutate_pixel_offset(0.5f); }},
+      {"input_shape_width_1025",
+       [](fbs::Model* m) { m->mutable_encoder()->mutable_input_shape()->mutate_width(1025); return true; }},
+      {"input_shape_channels_2",
+       [](fbs::Model* m) { m->mutable_encoder()->mutable_input_shape()->mutate_channels(2); return true; }},
+      {"input_quant_scale_nan",
+       [](fbs::Model* m) { auto* q = m->mutable_encoder()->mutable_input_quant(); return q && (q->mutate_scale(kNaN), true); }},
+      {"input_quant_scale_1_256",
+       [](fbs::Model* m) { auto* q = m->mutable_encoder()->mutable_input_quant(); return q && (q->mutate_scale(1.0f / 256.0f), true); }},
+      {"input_quant_zero_point_minus_127",
+       [](fbs::Model* m) { auto* q = m->mutable_encoder()->mutable_input_quant(); return q && (q->mutate_zero_point(-127), true); }},
+      {"input_quant_zero_point_minus_129",
+       [](fbs::Model* m) { auto* q = m->mutable_encoder()->mutable_input_quant(); return q && (q->mutate_zero_point(-129), true); }},
+      {"output_width_1025", RBD_OUTPUT(Conv2d, (l->mutable_output_shape()->mutate_width(1025), true))},
+      {"output_height_1025", RBD_OUTPUT(Conv2d, (l->mutable_output_shape()->mutate_height(1025), true))},
+      {"output_channels_0", RBD_OUTPUT(Conv2d, (l->mutable_output_shape()->mutate_channels(0), true))},
+      {"output_quant_scale_nan", RBD_OUTPUT(Conv2d, l->mutable_output_quant() && (l->mutable_output_quant()->mutate_scale(kNaN), true))},
+      {"output_quant_scale_0", RBD_OUTPUT(Conv2d, l->mutable_output_quant() && (l->mutable_output_quant()->mutate_scale(0.0f), true))},
+      {"output_quant_zero_point_128", RBD_OUTPUT(Conv2d, l->mutable_output_quant() && (l->mutable_output_quant()->mutate_zero_point(128), true))},
+      {"output_quant_zero_point_minus_129", RBD_OUTPUT(Conv2d, l->mutable_output_quant() && (l->mutable_output_quant()->mutate_zero_point(-129), true))},
+      {"conv_in_channels", RBD_LAYER(Conv2d, Conv2d, p->mutate_in_channels(p->in_channels() + 1u))},
+      {"conv_kernel_0", RBD_LAYER(Conv2d, Conv2d, p->mutate_kernel(0))},
+      {"conv_kernel_12", RBD_LAYER(Conv2d, Conv2d, p->mutate_kernel(12))},
+      {"conv_kernel_11", RBD_LAYER(Conv2d, Conv2d, p->mutate_kernel(11))},
+      {"conv_kernel_5", RBD_LAYER(Conv2d, Conv2d, p->mutate_kernel(5))},
+      {"conv_stride_0", RBD_LAYER(Conv2d, Conv2d, p->mutate_stride(0))},
+      {"conv_stride_2", RBD_LAYER(Conv2d, Conv2d, p->mutate_stride(2))},
+      {"conv_padding_3", RBD_LAYER(Conv2d, Conv2d, p->mutate_padding(3))},
+      {"conv_weight_nan", RBD_LAYER(Conv2d, Conv2d, set0(p->mutable_weights_f32(), kNaN))},
+      {"conv_bias_nan", RBD_LAYER(Conv2d, Conv2d, set0(p->mutable_bias_f32(), kNaN))},
+      {"conv_weight_minus_128", RBD_LAYER(Conv2d, Conv2d, set0(p->mutable_weights_i8(), std::int8_t{-128}))},
+      {"conv_bias_int32_max", RBD_LAYER(Conv2d, Conv2d, set0(p->mutable_bias_i32(), I32::max()))},
+      {"conv_bias_int32_min", RBD_LAYER(Conv2d, Conv2d, set0(p->mutable_bias_i32(), I32::min() + 1))},
+      {"conv_multiplier_low", RBD_LAYER(Conv2d, Conv2d, set0(p->mutable_multiplier(), (1 << 30) - 1))},
+      {"conv_shift_0", RBD_LAYER(Conv2d, Conv2d, set0(p->mutable_shift(), std::uint8_t{0}))},
+      {"conv_shift_63", RBD_LAYER(Conv2d, Conv2d, set0(p->mutable_shift(), std::uint8_t{63}))},
+      {"dense_in_features", RBD_LAYER(Dense, Dense, p->mutate_in_features(p->in_features() + 1u))},
+      {"dense_out_features", RBD_LAYER(Dense, Dense, p->mutate_out_features(p->out_features() + 1u))},
+      {"dense_weight_nan", RBD_LAYER(Dense, Dense, set0(p->mutable_weights_f32(), kNaN))},
+      {"dense_bias_inf", RBD_LAYER(Dense, Dense, set0(p->mutable_bias_f32(), std::numeric_limits<float>::infinity()))},
+      {"dense_weight_minus_128", RBD_LAYER(Dense, Dense, set0(p->mutable_weights_i8(), std::int8_t{-128}))},
+      {"dense_bias_int32_min", RBD_LAYER(Dense, Dense, set0(p->mutable_bias_i32(), I32::min() + 1))},
+      {"dense_dequantize_scale_nan", RBD_LAYER(Dense, Dense, set0(p->mutable_dequantize_scale(), kNaN))},
+      {"pool_size_0", RBD_LAYER(MaxPool2d, MaxPool2d, p->mutate_size(0))},
+      {"pool_size_12", RBD_LAYER(MaxPool2d, MaxPool2d, p->mutate_size(12))},
+      {"pool_size_9", RBD_LAYER(MaxPool2d, MaxPool2d, p->mutate_size(9))},
+      {"pool_size_3", RBD_LAYER(MaxPool2d, MaxPool2d, p->mutate_size(3))},
+      {"pool_stride_0", RBD_LAYER(MaxPool2d, MaxPool2d, p->mutate_stride(0))},
+      {"pool_channels", RBD_OUTPUT(MaxPool2d, (l->mutable_output_shape()->mutate_channels(l->output_shape()->channels() + 1u), true))},
+      {"pool_quant_scale", RBD_OUTPUT(MaxPool2d, l->mutable_output_quant() && (l->mutable_output_quant()->mutate_scale(0.5f), true))},
+      {"pool_quant_zero_point", RBD_OUTPUT(MaxPool2d, l->mutable_output_quant() && (l->mutable_output_quant()->mutate_zero_point(3), true))},
+      {"upsample_factor_0", RBD_LAYER(Upsample, Upsample, p->mutate_factor(0))},
+      {"upsample_factor_9", RBD_LAYER(Upsample, Upsample, p->mutate_factor(9))},
+      {"upsample_factor_3", RBD_LAYER(Upsample, Upsample, p->mutate_factor(3))},
+      {"upsample_channels", RBD_OUTPUT(Upsample, (l->mutable_output_shape()->mutate_channels(l->output_shape()->channels() + 1u), true))},
+      {"upsample_width", RBD_OUTPUT(Upsample, (l->mutable_output_shape()->mutate_width(l->output_shape()->width() + 1u), true))},
+      {"upsample_quant_scale", RBD_OUTPUT(Upsample, l->mutable_output_quant() && (l->mutable_output_quant()->mutate_scale(0.5f), true))},
+      {"upsample_quant_zero_point", RBD_OUTPUT(Upsample, l->mutable_output_quant() && (l->mutable_output_quant()->mutate_zero_point(3), true))},
+      {"activation_kind_4", RBD_LAYER(Activation, Activation, p->mutate_kind(static_cast<fbs::ActivationKind>(4)))},
+      {"activation_alpha_nan", RBD_LAYER(Activation, Activation, p->mutate_alpha(kNaN))},
+      {"activation_width", RBD_OUTPUT(Activation, (l->mutable_output_shape()->mutate_width(l->output_shape()->width() + 1u), true))},
+      {"activation_height", RBD_OUTPUT(Activation, (l->mutable_output_shape()->mutate_height(l->output_shape()->height() + 1u), true))},
+      {"affine_channels", RBD_LAYER(ChannelAffine, ChannelAffine, p->mutate_channels(p->channels() + 1u))},
+      {"affine_width", RBD_OUTPUT(ChannelAffine, (l->mutable_output_shape()->mutate_width(l->output_shape()->width() + 1u), true))},
+      {"affine_scale_nan", RBD_LAYER(ChannelAffine, ChannelAffine, set0(p->mutable_scale_f32(), kNaN))},
+      {"affine_offset_nan", RBD_LAYER(ChannelAffine, ChannelAffine, set0(p->mutable_offset_f32(), kNaN))},
+      {"affine_weight_minus_128", RBD_LAYER(ChannelAffine, ChannelAffine, set0(p->mutable_weights_i8(), std::int8_t{-128}))},
+      {"J_nan", [](fbs::Model* m) { return set0(m->mutable_dynamics()->mutable_inertia(), kNaN); }},
+      {"J_negative", [](fbs::Model* m) { return set0(m->mutable_dynamics()->mutable_inertia(), -1.0f); }},
+      {"J_inv_mismatch", [](fbs::Model* m) { return set0(m->mutable_dynamics()->mutable_inertia_inv(), 2.0f); }},
+      {"J_inv_asymmetric",
+       [](fbs::Model* m) { m->mutable_dynamics()->mutable_inertia_inv()->Mutate(1, 1e-9f); return true; }},
+      {"dt_nan", [](fbs::Model* m) { return m->mutable_dynamics()->mutate_dt(kNaN); }},
+      {"dt_0", [](fbs::Model* m) { return m->mutable_dynamics()->mutate_dt(0.0f); }},
+      {"dt_negative", [](fbs::Model* m) { return m->mutable_dynamics()->mutate_dt(-0.05f); }},
+      {"substeps_0", [](fbs::Model* m) { return m->mutable_dynamics()->mutate_substeps(0); }},
+      {"substeps_1025", [](fbs::Model* m) { return m->mutable_dynamics()->mutate_substeps(1025); }},
+  };
+}
+
+struct Base {
+  const char* name;
+  Geometry geometry;
   bool int8;
-  Rng rng{12345u};
-  std::vector<Offset<fbs::Layer>> layers;
-  const fbs::Quant quant{1.0f / 32.0f, 0};
-
-  std::vector<std::int32_t> multipliers(std::uint32_t n) { return std::vector<std::int32_t>(n, 1 << 30); }
-  std::vector<std::uint8_t> shifts(std::uint32_t n, std::uint8_t s) { return std::vector<std::uint8_t>(n, s); }
-
-  void add(const char* name, fbs::LayerParams type, Offset<void> params, fbs::Shape out, bool with_quant = true) {
-    layers.push_back(fbs::CreateLayerDirect(fbb, name, type, params, &out, int8 && with_quant ? &quant : nullptr));
-  }
-
-  void conv(std::uint32_t in, std::uint32_t out, std::uint32_t k, std::uint32_t pad, fbs::Shape out_shape) {
-    const std::uint32_t nw = in * out * k * k;
-    Offset<fbs::Conv2d> p;
-    if (int8) {
-      std::vector<std::int8_t> w(nw);
-      for (auto& v : w) v = rng.weight();
-      std::vector<std::int32_t> b(out, 100);
-      std::vector<float> ws(out, 0.01f);
-      auto m = multipliers(out);
-      auto s = shifts(out, 40);
-      p = fbs::CreateConv2dDirect(fbb, in, out, k, 1, pad, nullptr, nullptr, &w, &b, &ws, &m, &s);
-    } else {
-      std::vector<float> w(nw);
-      for (auto& v : w) v = rng.uniform(-0.5f, 0.5f);
-      std::vector<float> b(out, 0.1f);
-      p = fbs::CreateConv2dDirect(fbb, in, out, k, 1, pad, &w, &b);
-    }
-    add("conv", fbs::LayerParams::Conv2d, p.Union(), out_shape);
-  }
-
-  void dense(std::uint32_t in, std::uint32_t out, fbs::Shape out_shape, bool float_output) {
-    Offset<fbs::Dense> p;
-    if (int8) {
-      std::vector<std::int8_t> w(in * out);
-      for (auto& v : w) v = rng.weight();
-      std::vector<std::int32_t> b(out, -50);
-      std::vector<float> ws(out, 0.01f);
-      auto m = multipliers(out);
-      auto s = shifts(out, 38);
-      std::vector<float> dq(out, 1.0f / 4096.0f);
-      p = fbs::CreateDenseDirect(fbb, in, out, nullptr, nullptr, &w, &b, &ws, float_output ? nullptr : &m,
-                                 float_output ? nullptr : &s, float_output ? &dq : nullptr);
-    } else {
-      std::vector<float> w(in * out);
-      for (auto& v : w) v = rng.uniform(-0.5f, 0.5f);
-      std::vector<float> b(out, -0.05f);
-      p = fbs::CreateDenseDirect(fbb, in, out, &w, &b);
-    }
-    add("dense", fbs::LayerParams::Dense, p.Union(), out_shape, !float_output);
-  }
-
-  void activation(fbs::ActivationKind kind, fbs::Shape shape) {
-    std::vector<std::int8_t> table(256);
-    for (int i = 0; i < 256; ++i) {
-      const int q = i - 128;
-      table[static_cast<std::size_t>(i)] = static_cast<std::int8_t>(kind == fbs::ActivationKind::Relu && q < 0 ? 0 : q);
-    }
-    const auto p = fbs::CreateActivationDirect(fbb, kind, 1.0f, int8 ? &table : nullptr);
-    add("act", fbs::LayerParams::Activation, p.Union(), shape);
-  }
-
-  void affine(std::uint32_t channels, fbs::Shape shape) {
-    Offset<fbs::ChannelAffine> p;
-    if (int8) {
-      std::vector<std::int8_t> w(channels, 90);
-      std::vector<std::int32_t> b(channels, 7);
-      std::vector<float> ws(channels, 0.01f);
-      auto m = multipliers(channels);
-      auto s = shifts(channels, 37);
-      p = fbs::CreateChannelAffineDirect(fbb, channels, nullptr, nullptr, &w, &b, &ws, &m, &s);
-    } else {
-      std::vector<float> sc(channels, 0.9f);
-      std::vector<float> off(channels, 0.05f);
-      p = fbs::CreateChannelAffineDirect(fbb, channels, &sc, &off);
-    }
-    add("affine", fbs::LayerParams::ChannelAffine, p.Union(), shape);
-  }
-
-  Offset<fbs::Network> network(fbs::Shape in, fbs::Quant in_quant) {
-    auto net = fbs::CreateNetworkDirect(fbb, &in, int8 ? &in_quant : nullptr, &layers);
-    layers.clear();
-    return net;
-  }
 };
+constexpr Base kDefectBases[] = {{"small.int8", Geometry::kSmall, true},
+                                 {"small.f32", Geometry::kSmall, false},
+                                 {"mini.int8", Geometry::kMini, true}};
 
-std::vector<std::uint8_t> make_model(bool int8, bool with_decoder) {
-  Builder b;
-  b.int8 = int8;
-  using K = fbs::ActivationKind;
-  b.conv(3, 2, 3, 1, fbs::Shape(2, 4, 4));
-  b.activation(K::Elu, fbs::Shape(2, 4, 4));
-  b.affine(2, fbs::Shape(2, 4, 4));
-  const fbs::Shape pooled(2, 2, 2);
-  b.layers.push_back(fbs::CreateLayerDirect(b.fbb, "pool", fbs::LayerParams::MaxPool2d,
-                                            fbs::CreateMaxPool2d(b.fbb, 2, 2).Union(), &pooled,
-                                            int8 ? &b.quant : nullptr));
-  b.dense(8, 6, fbs::Shape(6, 1, 1), int8);
-  const auto encoder = b.network(fbs::Shape(3, 4, 4), fbs::Quant(1.0f / 255.0f, -128));
-  Offset<fbs::Network> decoder = 0;
-  if (with_decoder) {
-    b.dense(6, 8, fbs::Shape(2, 2, 2), false);
-    b.activation(K::Relu, fbs::Shape(2, 2, 2));
-    const fbs::Shape up(2, 4, 4);
-    b.layers.push_back(fbs::CreateLayerDirect(b.fbb, "up", fbs::LayerParams::Upsample,
-                                              fbs::CreateUpsample(b.fbb, 2).Union(), &up, int8 ? &b.quant : nullptr));
-    b.conv(2, 3, 1, 0, fbs::Shape(3, 4, 4));
-    b.activation(K::Sigmoid, fbs::Shape(3, 4, 4));
-    decoder = b.network(fbs::Shape(6, 1, 1), fbs::Quant(1.0f / 127.0f, 0));
+// Writes a defect seed if the verifier rejects it (a change that happens
+// to leave the model valid is not a defect seed).
+bool write_defect(const std::string& dir, const std::string& name, const std::vector<std::uint8_t>& bytes, int* count) {
+  rbd::ModelCheck why{};
+  if (verify(bytes, &why) == rbd::Status::kOk) {
+    return true;
   }
-  const auto image = fbs::CreateImageSpec(b.fbb, 4, 4, 3, 1.0f / 255.0f, 0.0f);
-  const std::vector<float> J = {1.0f, 0.0f, 0.0f, 0.0f, 2.0f, 0.0f, 0.0f, 0.0f, 4.0f};
-  const std::vector<float> J_inv = {1.0f, 0.0f, 0.0f, 0.0f, 0.5f, 0.0f, 0.0f, 0.0f, 0.25f};
-  const auto dynamics = fbs::CreateDynamicsDirect(b.fbb, &J, &J_inv, 0.05f, 2);
-  const auto provenance = fbs::CreateProvenanceDirect(b.fbb, "seed", "none");
-  const auto root = fbs::CreateModel(b.fbb, 1, int8 ? fbs::NumberType::Int8 : fbs::NumberType::Float32, image, encoder,
-                                     decoder, dynamics, provenance);
-  fbs::FinishModelBuffer(b.fbb, root);
-  return std::vector<std::uint8_t>(b.fbb.GetBufferPointer(), b.fbb.GetBufferPointer() + b.fbb.GetSize());
+  ++*count;
+  return write_file(dir + "/defect." + name + ".rbdm", bytes);
+}
+
+bool write_defects(const std::string& dir) {
+  int count = 0;
+  for (const Base& base : kDefectBases) {
+    int vectors = 0;
+    const std::vector<std::uint8_t> valid = rbd_fuzz::make_tiny_model(base.geometry, base.int8, true, {}, &vectors);
+    for (int k = 0; k < vectors; ++k) {
+      for (const bool omit : {true, false}) {
+        Variant v;
+        v.vector = k;
+        v.omit = omit;
+        const std::string name = std::string(base.name) + (omit ? ".no_vector_" : ".short_vector_") + std::to_string(k);
+        if (!write_defect(dir, name, rbd_fuzz::make_tiny_model(base.geometry, base.int8, true, v), &count)) return false;
+      }
+    }
+    Variant misplaced;
+    misplaced.decoder_float_output = true;
+    Variant empty;
+    empty.empty_decoder = true;
+    Variant too_many;
+    too_many.extra_layers = 60;  // 5 + 60 layers
+    if (!write_defect(dir, std::string(base.name) + ".decoder_float_output",
+                      rbd_fuzz::make_tiny_model(base.geometry, base.int8, true, misplaced), &count) ||
+        !write_defect(dir, std::string(base.name) + ".empty_decoder",
+                      rbd_fuzz::make_tiny_model(base.geometry, base.int8, true, empty), &count) ||
+        (base.geometry == Geometry::kSmall &&
+         !write_defect(dir, std::string(base.name) + ".65_layers",
+                       rbd_fuzz::make_tiny_model(base.geometry, base.int8, true, too_many), &count))) {
+      return false;
+    }
+    for (const Defect& d : defects()) {
+      std::vector<std::uint8_t> bytes = valid;
+      if (d.change(fbs::GetMutableModel(bytes.data())) &&
+          !write_defect(dir, std::string(base.name) + "." + d.name, bytes, &count)) {
+        return false;
+      }
+    }
+  }
+  std::printf("make_seed_models: %d defect seeds\n", count);
+  return count > 0;
+}
+
+bool write_valid_file(const std::string& path, const std::vector<std::uint8_t>& bytes) {
+  rbd::ModelCheck why{};
+  if (verify(bytes, &why) != rbd::Status::kOk) {
+    std::fprintf(stderr, "seed model %s does not verify: network %d layer %d: %s\n", path.c_str(), why.network,
+                 why.layer, why.reason);
+    return false;
+  }
+  return write_file(path, bytes);
+}
+
+bool write_valid(const std::string& dir) {
+  Variant wide;
+  wide.wide_encoder = true;
+  for (const bool int8 : {false, true}) {
+    if (!write_valid_file(dir + (int8 ? "/small.wide.int8.rbdm" : "/small.wide.f32.rbdm"),
+                          rbd_fuzz::make_tiny_model(Geometry::kSmall, int8, true, wide))) {
+      return false;
+    }
+  }
+  for (const Geometry g : {Geometry::kSmall, Geometry::kMini}) {
+    for (int int8 = 0; int8 < 2; ++int8) {
+      for (int dec = 0; dec < 2; ++dec) {
+        const std::string path = dir + (g == Geometry::kSmall ? "/small." : "/mini.") + (int8 ? "int8" : "f32") +
+                                 (dec ? "" : ".nodecoder") + ".rbdm";
+        if (!write_valid_file(path, rbd_fuzz::make_tiny_model(g, int8 != 0, dec != 0))) return false;
+      }
+    }
+  }
+  return true;
 }
 
 }  // namespace
@@ -162,28 +276,5 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: %s OUT_DIR\n", argv[0]);
     return 2;
   }
-  for (int int8 = 0; int8 < 2; ++int8) {
-    for (int dec = 0; dec < 2; ++dec) {
-      const std::vector<std::uint8_t> bytes = make_model(int8 != 0, dec != 0);
-      // The seeds must verify, or they would only exercise the rejections.
-      std::vector<std::uint32_t> aligned((bytes.size() + 3u) / 4u);
-      std::memcpy(aligned.data(), bytes.data(), bytes.size());
-      rbd::Model model;
-      rbd::ModelCheck why;
-      if (rbd::load_model(reinterpret_cast<const std::uint8_t*>(aligned.data()), bytes.size(), &model, &why) !=
-          rbd::Status::kOk) {
-        std::fprintf(stderr, "seed model does not verify: network %d layer %d: %s\n", why.network, why.layer,
-                     why.reason);
-        return 1;
-      }
-      const std::string path = std::string(argv[1]) + "/small." + (int8 ? "int8" : "f32") +
-                               (dec ? "" : ".nodecoder") + ".rbdm";
-      std::FILE* f = std::fopen(path.c_str(), "wb");
-      if (f == nullptr || std::fwrite(bytes.data(), 1, bytes.size(), f) != bytes.size() || std::fclose(f) != 0) {
-        std::fprintf(stderr, "cannot write %s\n", path.c_str());
-        return 1;
-      }
-    }
-  }
-  return 0;
+  return write_valid(argv[1]) && write_defects(argv[1]) ? 0 : 1;
 }

@@ -1,7 +1,8 @@
 # Runs a libFuzzer harness (tests/fuzz/CMakeLists.txt).
 #   MODE=replay: every file in INPUTS (folders or files) once.
-#   MODE=fuzz:   copies INPUTS into CORPUS, fuzzes for SECONDS, prints
-#                libFuzzer's final statistics; crash inputs go to ARTIFACTS.
+#   MODE=fuzz:   copies INPUTS into CORPUS, fuzzes for SECONDS with the
+#                dictionary DICT, prints libFuzzer's final statistics;
+#                crash inputs go to ARTIFACTS.
 # Fails unless the harness exits with status 0.
 set(files)
 foreach(input IN LISTS INPUTS)
@@ -37,7 +38,7 @@ elseif(MODE STREQUAL "fuzz")
   file(COPY ${files} DESTINATION ${CORPUS})
   message(STATUS "${name}: fuzzing for ${SECONDS} s from ${count} seeds (corpus ${CORPUS})")
   execute_process(COMMAND ${PROGRAM} ${CORPUS} -max_total_time=${SECONDS} -print_final_stats=1
-                          -max_len=${MAX_LEN} -timeout=30 -rss_limit_mb=2048 -artifact_prefix=${ARTIFACTS}/
+                          -max_len=${MAX_LEN} -dict=${DICT} -timeout=30 -rss_limit_mb=2048 -artifact_prefix=${ARTIFACTS}/
                   RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE out)
   string(REGEX MATCHALL "stat::[a-z_]+: *[0-9]+" stats "${out}")
   string(REGEX MATCH "#[0-9]+[ \t]+DONE[^\n]*" done "${out}")
