@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -53,6 +54,81 @@ void fail_on(rbd::Status st, const char* what) {
   if (!rbd::ok(st)) {
     throw std::runtime_error(std::string(what) + " returned " + rbd::status_name(st));
   }
+}
+
+// One trajectory's scores, or the call that refused it (a status is the
+// runtime's answer, so the trajectory is reported, not the run stopped).
+struct TrajectoryScore {
+  rbd::Status status = rbd::Status::kOk;
+  const char* failed_call = "";
+  std::vector<Eigen::Matrix3d> encoded, encoded_truth, predicted, predicted_truth;
+  std::vector<double> mse_per_step;
+  double mse = 0.0, hold = 0.0;
+  std::vector<Image> strip_truth, strip_pred;
+  bool refused(rbd::Status st, const char* call) {
+    if (rbd::ok(st)) return false;
+    status = st;
+    failed_call = call;
+    return true;
+  }
+};
+
+struct ScoringContext {
+  rbd::Predictor* predictor;
+  std::function<const std::uint8_t*(std::int64_t, std::int64_t)> frame;
+  std::function<Eigen::Matrix3d(std::int64_t, std::int64_t)> true_R;
+  std::size_t image_bytes;
+  std::uint32_t observe, horizon;
+};
+
+// Frames 0 .. observe-1 -> state -> frames observe .. observe+horizon-1.
+TrajectoryScore score_trajectory(const ScoringContext& c, std::int64_t k, bool keep_strip) {
+  TrajectoryScore r;
+  std::vector<rbd::Mat3> seen(c.observe);
+  for (std::uint32_t t = 0; t < c.observe; ++t) {
+    if (r.refused(c.predictor->encode(c.frame(k, t), c.image_bytes, &seen[t]), "encode")) return r;
+    r.encoded.push_back(to_eigen(seen[t]));
+    r.encoded_truth.push_back(c.true_R(k, t));
+  }
+  // The state at frame 0 (two frames) or at frame N-1 (fitted); `skip`
+  // rollout states lie before frame N, the first one scored.
+  rbd::EstimatedState s{};
+  std::uint32_t skip = 0;
+  if (c.observe == 2) {
+    if (r.refused(c.predictor->estimate_state(c.frame(k, 0), c.frame(k, 1), c.image_bytes, &s), "estimate_state")) {
+      return r;
+    }
+    skip = 1;
+  } else if (r.refused(c.predictor->estimate_state_fitted(seen.data(), c.observe, &s), "estimate_state_fitted")) {
+    return r;
+  }
+  // future[skip + j - 1] is the state at frame observe + j - 1.
+  std::vector<rbd::RigidBodyState> future(c.horizon + 1);
+  if (r.refused(c.predictor->rollout(s.state(), c.horizon + skip, future.data(), c.horizon + 1), "rollout")) return r;
+  Image decoded(c.image_bytes);
+  const Image given(c.frame(k, c.observe - 1), c.frame(k, c.observe - 1) + c.image_bytes);
+  for (std::uint32_t j = 1; j <= c.horizon; ++j) {
+    const rbd::Mat3 R = rbd::quat_to_matrix(future[skip + j - 1].inertial_q_body);
+    if (r.refused(c.predictor->decode(R, decoded.data(), decoded.size()), "decode")) return r;
+    const std::uint8_t* truth = c.frame(k, c.observe + j - 1);
+    const Image truth_image(truth, truth + c.image_bytes);
+    const double e = rbd::tools::pixel_mse(truth_image, decoded);
+    r.mse += e / c.horizon;
+    r.hold += rbd::tools::pixel_mse(truth_image, given) / c.horizon;
+    r.mse_per_step.push_back(e);
+    r.predicted.push_back(to_eigen(R));
+    r.predicted_truth.push_back(c.true_R(k, c.observe + j - 1));
+    if (keep_strip) {
+      r.strip_truth.push_back(truth_image);
+      r.strip_pred.push_back(decoded);
+    }
+  }
+  return r;
+}
+
+template <typename T>
+void append(std::vector<T>* to, const std::vector<T>& from) {
+  to->insert(to->end(), from.begin(), from.end());
 }
 
 }  // namespace
@@ -157,55 +233,33 @@ int main(int argc, char** argv) {
     std::vector<double> mse_per_traj, hold_per_traj;
     std::vector<double> mse_per_step(horizon, 0.0);
     std::vector<Eigen::Matrix3d> encoded, encoded_truth, predicted, predicted_truth;
-    std::vector<rbd::RigidBodyState> future(horizon + 1);
-    Image decoded(image_bytes);
+    nlohmann::json failed = nlohmann::json::array();
+    const ScoringContext ctx{&predictor, frame, true_R, image_bytes, observe, horizon};
     for (std::int64_t i = 0; i < count; ++i) {
       const std::int64_t k = scored[static_cast<std::size_t>(i)];
-      std::vector<rbd::Mat3> seen(observe);
-      for (std::uint32_t t = 0; t < observe; ++t) {
-        fail_on(predictor.encode(frame(k, t), image_bytes, &seen[t]), "encode");
-        encoded.push_back(to_eigen(seen[t]));
-        encoded_truth.push_back(true_R(k, t));
+      const TrajectoryScore r = score_trajectory(ctx, k, !strip_path.empty() && i == strip_traj);
+      if (!rbd::ok(r.status)) {
+        std::fprintf(stderr, "rbd-score: trajectory %lld: %s returned %s; not scored\n", static_cast<long long>(k),
+                     r.failed_call, rbd::status_name(r.status));
+        failed.push_back({{"trajectory", k}, {"call", r.failed_call}, {"status", rbd::status_name(r.status)}});
+        continue;
       }
-      // The state at frame 0 (two frames) or at frame N-1 (fitted); `skip`
-      // rollout states lie before frame N, the first one scored.
-      rbd::EstimatedState s{};
-      std::uint32_t skip = 0;
-      if (observe == 2) {
-        fail_on(predictor.estimate_state(frame(k, 0), frame(k, 1), image_bytes, &s), "estimate_state");
-        skip = 1;
-      } else {
-        fail_on(predictor.estimate_state_fitted(seen.data(), observe, &s), "estimate_state_fitted");
-      }
-      // future[skip + j - 1] is the state at frame observe + j - 1; frames observe .. observe + horizon - 1 are scored.
-      fail_on(predictor.rollout(s.state(), horizon + skip, future.data(), horizon + 1), "rollout");
-      std::vector<Image> strip_truth, strip_pred;
-      double sum = 0.0, hold = 0.0;
-      const Image given(frame(k, observe - 1), frame(k, observe - 1) + image_bytes);
-      for (std::uint32_t j = 1; j <= horizon; ++j) {
-        const rbd::Mat3 R = rbd::quat_to_matrix(future[skip + j - 1].inertial_q_body);
-        fail_on(predictor.decode(R, decoded.data(), decoded.size()), "decode");
-        const std::uint8_t* truth = frame(k, observe + j - 1);
-        const double e = rbd::tools::pixel_mse(Image(truth, truth + image_bytes), decoded);
-        sum += e;
-        hold += rbd::tools::pixel_mse(Image(truth, truth + image_bytes), given);
-        mse_per_step[j - 1] += e;
-        predicted.push_back(to_eigen(R));
-        predicted_truth.push_back(true_R(k, observe + j - 1));
-        if (!strip_path.empty() && i == strip_traj) {
-          strip_truth.emplace_back(truth, truth + image_bytes);
-          strip_pred.push_back(decoded);
-        }
-      }
-      mse_per_traj.push_back(1e3 * sum / horizon);
-      hold_per_traj.push_back(1e3 * hold / horizon);
-      if (!strip_truth.empty()) {
+      append(&encoded, r.encoded);
+      append(&encoded_truth, r.encoded_truth);
+      append(&predicted, r.predicted);
+      append(&predicted_truth, r.predicted_truth);
+      for (std::uint32_t j = 0; j < horizon; ++j) mse_per_step[j] += r.mse_per_step[j];
+      mse_per_traj.push_back(1e3 * r.mse);
+      hold_per_traj.push_back(1e3 * r.hold);
+      if (!r.strip_truth.empty()) {
         const std::filesystem::path parent = std::filesystem::path(strip_path).parent_path();
         if (!parent.empty()) std::filesystem::create_directories(parent);
-        rbd::tools::write_strip(strip_path, strip_truth, strip_pred, static_cast<int>(m.image_height),
+        rbd::tools::write_strip(strip_path, r.strip_truth, r.strip_pred, static_cast<int>(m.image_height),
                                 static_cast<int>(m.image_width));
       }
     }
+    const std::int64_t n_scored = static_cast<std::int64_t>(mse_per_traj.size());
+    if (n_scored == 0) throw std::runtime_error("every trajectory was refused by the runtime (see above)");
     const rbd::host::AttitudeAlignment alignment = rbd::host::align_attitudes(encoded, encoded_truth);
     const std::vector<double> pred_err = rbd::host::aligned_angle_errors(alignment, predicted, predicted_truth);
     std::vector<double> last_err;
@@ -220,7 +274,8 @@ int main(int argc, char** argv) {
     nlohmann::json j;
     j["model"] = model_path;
     j["dataset"] = dataset;
-    j["trajectories"] = count;
+    j["trajectories"] = n_scored;
+    j["trajectories_refused"] = failed;
     if (!split_file.empty()) j["split"] = {{"file", split_file}, {"name", split_name}};
     j["horizon"] = horizon;
     j["pixel_mse_x1e3"] = {{"mean", mse.mean}, {"std", mse.std}};
@@ -228,7 +283,7 @@ int main(int argc, char** argv) {
     j["hold_last_seen_pixel_mse_x1e3"] = {{"mean", hold.mean}, {"std", hold.std}};
     if (observe == 2) j["hold_frame_1_pixel_mse_x1e3"] = {{"mean", hold.mean}, {"std", hold.std}};
     std::vector<double> per_step;
-    for (double e : mse_per_step) per_step.push_back(1e3 * e / static_cast<double>(count));
+    for (double e : mse_per_step) per_step.push_back(1e3 * e / static_cast<double>(n_scored));
     j["pixel_mse_x1e3_per_step"] = per_step;
     j["attitude_error_deg"] = {{"encoder_mean", alignment.mean_rad * kRadToDeg},
                                {"encoder_median", alignment.median_rad * kRadToDeg},
@@ -243,13 +298,22 @@ int main(int argc, char** argv) {
                   hold.mean, alignment.mean_rad * kRadToDeg, att.mean, att_last.mean);
     } else {
       std::printf("%s on %s: %lld trajectories, frames %u..%u predicted from %s\n", model_path.c_str(), dataset.c_str(),
-                  static_cast<long long>(count), observe, observe + horizon - 1,
+                  static_cast<long long>(n_scored), observe, observe + horizon - 1,
                   observe == 2 ? "frames 0 and 1" : ("the state fitted to frames 0.." + std::to_string(observe - 1)).c_str());
       std::printf("  pixel MSE x1e3          %.3f +- %.3f (frame %u held still: %.3f)\n", mse.mean, mse.std, observe - 1,
                   hold.mean);
       std::printf("  attitude error (deg)    encoder mean %.2f median %.2f, predicted mean %.2f, at frame %u %.2f\n",
                   alignment.mean_rad * kRadToDeg, alignment.median_rad * kRadToDeg, att.mean, observe + horizon - 1,
                   att_last.mean);
+      if (!failed.empty()) {
+        std::printf("  refused by the runtime  %zu of %lld trajectories (not in the scores above):", failed.size(),
+                    static_cast<long long>(count));
+        for (const auto& f : failed) {
+          std::printf(" %lld (%s)", static_cast<long long>(f["trajectory"].get<std::int64_t>()),
+                      f["status"].get<std::string>().c_str());
+        }
+        std::printf("\n");
+      }
       if (!strip_path.empty()) std::printf("  strip                   %s\n", strip_path.c_str());
     }
     return 0;

@@ -157,6 +157,23 @@ Status rk4_step(const RigidBodyState& state, const Mat3& J_inv, float h, RigidBo
   return Status::kOk;
 }
 
+Status check_step_rotation(const Vec3& pi_body, const Mat3& J_inv, float h) noexcept {
+  float frobenius_sq = 0.0f;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      frobenius_sq += J_inv.m[r][c] * J_inv.m[r][c];
+    }
+  }
+  // |omega|^2 = Pi^T J^-2 Pi <= ||J^-1||_2 Pi^T J^-1 Pi, and the flow conserves the energy.
+  const float twice_energy = 2.0f * kinetic_energy(pi_body, J_inv);
+  const float omega_sq_bound = (twice_energy > 0.0f ? twice_energy : 0.0f) * detmath::sqrt(frobenius_sq);
+  const float bound = h * detmath::sqrt(omega_sq_bound);
+  if (!detmath::is_finite(bound)) {
+    return Status::kNotFinite;
+  }
+  return bound > kMaxStepRotation ? Status::kRateOutOfRange : Status::kOk;
+}
+
 Status rollout(const RigidBodyState& initial, const Inertia& inertia, const IntegratorConfig& config,
                std::uint32_t n_steps, RigidBodyState* out, std::uint32_t out_capacity) noexcept {
   if (out == nullptr || n_steps == 0u || n_steps > kMaxRolloutSteps || config.substeps == 0u ||
@@ -170,6 +187,10 @@ Status rollout(const RigidBodyState& initial, const Inertia& inertia, const Inte
     return Status::kNonPositiveTimeStep;
   }
   const float h = config.dt / static_cast<float>(config.substeps);
+  const Status bounded = check_step_rotation(initial.pi_body, inertia.J_inv, h);
+  if (!ok(bounded)) {
+    return bounded;
+  }
   RigidBodyState state = initial;
   for (std::uint32_t i = 0; i < n_steps; ++i) {
     for (std::uint32_t k = 0; k < config.substeps; ++k) {

@@ -191,6 +191,12 @@ Status Predictor::estimate_state(const std::uint8_t* frame_t, const std::uint8_t
   if (!detmath::is_finite(s.pi_body.x) || !detmath::is_finite(s.pi_body.y) || !detmath::is_finite(s.pi_body.z)) {
     return Status::kNotFinite;
   }
+  // A flipped encoding of either frame gives a rate no rollout can follow.
+  st = check_step_rotation(s.pi_body, model_->inertia.J_inv,
+                           model_->integrator.dt / static_cast<float>(model_->integrator.substeps));
+  if (!ok(st)) {
+    return st;
+  }
   *state = s;
   return Status::kOk;
 }

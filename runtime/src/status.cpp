@@ -48,6 +48,8 @@ const char* status_name(Status status) noexcept {
       return "image_mismatch";
     case Status::kNotInitialised:
       return "not_initialised";
+    case Status::kRateOutOfRange:
+      return "rate_out_of_range";
   }
   return "unknown_status";
 }

@@ -143,8 +143,9 @@ Eigen::Vector3d reference_pi(const Eigen::Vector3d& pi0, const Eigen::Vector3d& 
 
 TEST(Dynamics, Rk4IsFourthOrder) {
   // Halving the step must shrink the error about 16x, a property that any
-  // wrong RK4 coefficient destroys. Steps are large (h |Omega| ~ 0.3..1) so
-  // that truncation error dominates float rounding.
+  // wrong RK4 coefficient destroys. Steps are large (h |Omega| ~ 0.2..0.75,
+  // within rollout's kMaxStepRotation) so that truncation error dominates
+  // float rounding.
   const Eigen::Vector3d J_diag(1.0, 2.0, 3.0);
   const rbd::Inertia inertia = diagonal_inertia(1.0f, 2.0f, 3.0f);
   const rbd::RigidBodyState initial{{1.0f, 0.0f, 0.0f, 0.0f}, {10.0f, 20.0f, 15.0f}};
@@ -255,9 +256,36 @@ TEST(Rollout, RejectsBadArgumentsWithoutWriting) {
   for (const auto& s : out) {
     EXPECT_EQ(s.pi_body.x, 7.0f);
   }
-  // A blow-up (huge momentum, huge step) is a status, not Inf in the output.
+  // A blow-up (huge momentum, huge step) is a status, not Inf in the output:
+  // refused before the first step, and not_finite where the bound itself overflows.
   const rbd::RigidBodyState huge{{1.0f, 0.0f, 0.0f, 0.0f}, {3e18f, -2e18f, 1e18f}};
-  EXPECT_EQ(rbd::rollout(huge, inertia, {10.0f, 1}, 4, out.data(), 4), rbd::Status::kNotFinite);
+  EXPECT_EQ(rbd::rollout(huge, inertia, {10.0f, 1}, 4, out.data(), 4), rbd::Status::kRateOutOfRange);
+  const rbd::RigidBodyState overflowing{{1.0f, 0.0f, 0.0f, 0.0f}, {3e30f, -2e30f, 1e30f}};
+  EXPECT_EQ(rbd::rollout(overflowing, inertia, {10.0f, 1}, 4, out.data(), 4), rbd::Status::kNotFinite);
+  for (const auto& s : out) {
+    EXPECT_EQ(s.pi_body.x, 7.0f);
+  }
+}
+
+// J = diag(1, 2, 3): ||J^-1||_F = sqrt(1 + 1/4 + 1/9) = 1.1667. Pi along
+// the first axis (2E = Pi^2): h sqrt(2E ||J^-1||_F) = kMaxStepRotation =
+// 1.5 rad at |Pi| = 1389 with h = 1 ms; along the second (2E = Pi^2 / 2) at
+// |Pi| = 1964. Two sub-steps per frame double the rate allowed.
+TEST(Rollout, RefusesRatesBeyondTheStableStep) {
+  const rbd::Inertia inertia = diagonal_inertia(1.0f, 2.0f, 3.0f);
+  const rbd::RigidBodyState sentinel{{7.0f, 7.0f, 7.0f, 7.0f}, {7.0f, 7.0f, 7.0f}};
+  std::vector<rbd::RigidBodyState> out(3, sentinel);
+  const rbd::RigidBodyState fast{{1.0f, 0.0f, 0.0f, 0.0f}, {0.0f, 1900.0f, 0.0f}};
+  const rbd::RigidBodyState too_fast{{1.0f, 0.0f, 0.0f, 0.0f}, {1420.0f, 0.0f, 0.0f}};
+  EXPECT_EQ(rbd::check_step_rotation(fast.pi_body, inertia.J_inv, 1e-3f), rbd::Status::kOk);
+  EXPECT_EQ(rbd::check_step_rotation(too_fast.pi_body, inertia.J_inv, 1e-3f), rbd::Status::kRateOutOfRange);
+  EXPECT_EQ(rbd::rollout(too_fast, inertia, {1e-3f, 1}, 3, out.data(), 3), rbd::Status::kRateOutOfRange);
+  for (const auto& s : out) {
+    EXPECT_EQ(s.pi_body.x, 7.0f);  // nothing written
+  }
+  EXPECT_EQ(rbd::rollout(fast, inertia, {1e-3f, 1}, 3, out.data(), 3), rbd::Status::kOk);
+  EXPECT_EQ(rbd::rollout(too_fast, inertia, {1e-3f, 2}, 3, out.data(), 3), rbd::Status::kOk);
+  EXPECT_NEAR(rbd::casimir_norm(out[2].pi_body), 1420.0f, 0.01f);
 }
 
 }  // namespace

@@ -249,7 +249,7 @@ TEST(Inertia, AcceptsBodiesRejectsNonBodies) {
 }
 
 TEST(Status, EveryCodeHasAName) {
-  for (int s = 0; s <= 7; ++s) {
+  for (int s = 0; s <= static_cast<int>(rbd::Status::kRateOutOfRange); ++s) {
     const char* name = rbd::status_name(static_cast<rbd::Status>(s));
     ASSERT_NE(name, nullptr);
     EXPECT_STRNE(name, "unknown_status") << s;

@@ -59,13 +59,21 @@ float casimir_norm(const Vec3& pi_body) noexcept;
 // not finite, kZeroNorm if q is (numerically) zero.
 Status rk4_step(const RigidBodyState& state, const Mat3& J_inv, float h, RigidBodyState* next) noexcept;
 
+// A bound on the body's rotation in one sub-step of length h along the whole
+// exact orbit from pi_body: |omega|^2 = Pi^T J^-2 Pi <= ||J^-1||_2 Pi^T J^-1 Pi
+// <= ||J^-1||_F 2E, and the flow conserves the kinetic energy E, so
+// h sqrt(2E ||J^-1||_F) >= h |omega| at every time. kRateOutOfRange above
+// kMaxStepRotation, kNotFinite if the bound is not finite.
+Status check_step_rotation(const Vec3& pi_body, const Mat3& J_inv, float h) noexcept;
+
 // Rolls the state forward n_steps output steps of config.dt, each made of
 // config.substeps RK4 steps of h = dt / substeps. out[i] is the state at
 // t = (i + 1) dt, for i = 0 .. n_steps - 1; the initial state is not
 // written. out must hold out_capacity states; nothing is written past
 // n_steps. kBufferTooSmall if out_capacity < n_steps; kInvalidArgument if
 // n_steps is 0 or above kMaxRolloutSteps, or substeps is 0 or above
-// kMaxSubsteps; otherwise the first failing step's status (the states
+// kMaxSubsteps; check_step_rotation's status for the initial momentum
+// (nothing written); otherwise the first failing step's status (the states
 // before it stay written).
 Status rollout(const RigidBodyState& initial, const Inertia& inertia, const IntegratorConfig& config,
                std::uint32_t n_steps, RigidBodyState* out, std::uint32_t out_capacity) noexcept;

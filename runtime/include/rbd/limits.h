@@ -11,6 +11,16 @@ inline constexpr std::uint32_t kMaxSubsteps = 1024;
 // Most output steps of one rollout call.
 inline constexpr std::uint32_t kMaxRolloutSteps = 1u << 20;
 
+// Largest rotation (rad) of the body in one RK4 sub-step that rollout
+// integrates, as bounded by check_step_rotation (rbd/dynamics.h; the bound
+// exceeds h |omega| by up to the square root of J's anisotropy). Classical
+// RK4 is stable on rotations for h |omega| < 2.8; the datasets turn the body
+// about 0.07 rad per sub-step. A larger rate comes from frames that are not
+// consecutive views of the body or from an encoding that flipped (about
+// 2 rad): rollout and estimate_state answer kRateOutOfRange instead of
+// integrating it into overflow.
+inline constexpr float kMaxStepRotation = 1.5f;
+
 // Model files (checked by load_model before any use).
 inline constexpr std::uint32_t kModelFormatVersion = 1;
 inline constexpr std::uint32_t kMaxLayers = 64;             // per network

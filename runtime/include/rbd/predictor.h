@@ -43,7 +43,9 @@ class Predictor {
                 float latent[6] = nullptr) noexcept;
 
   // Encodes both frames; omega_body = log(R_t^T R_{t+1}) / dt, pi = J omega.
-  // Identical frames give omega = 0 exactly.
+  // Identical frames give omega = 0 exactly. kRateOutOfRange if the rate
+  // turns the body more than kMaxStepRotation per RK4 sub-step (an encoding
+  // that flipped; check_step_rotation in rbd/dynamics.h).
   Status estimate_state(const std::uint8_t* frame_t, const std::uint8_t* frame_t1, std::size_t image_bytes,
                         EstimatedState* state) noexcept;
 

@@ -32,6 +32,7 @@ enum class [[nodiscard]] Status : std::uint8_t {
   kNoDecoder = 19,          // decode() on a model without a decoder
   kImageMismatch = 20,      // image byte count differs from the model's H x W x C
   kNotInitialised = 21,     // Predictor used before a successful init()
+  kRateOutOfRange = 22,     // the body would turn more than kMaxStepRotation in one RK4 sub-step (rbd/limits.h)
 };
 
 // A short, constant, human-readable name ("ok", "not_finite", ...). Never null.
