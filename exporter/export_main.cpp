@@ -115,6 +115,8 @@ int main(int argc, char** argv) {
       "latent attitude difference and the 30-step pixel MSE of both on test trajectories."};
   std::string run_dir, out, checkpoint = "best";
   int calib_frames = 512;
+  std::string calib_method = "mse";
+  double calib_percentile = 99.99;
   int report_trajectories = 100;
   std::int64_t horizon = 30;
   int threads = 2;
@@ -123,6 +125,12 @@ int main(int argc, char** argv) {
   app.add_option("--out", out, "output path prefix, e.g. models/prism")->required();
   app.add_option("--calib-frames", calib_frames, "training frames for calibration")->check(CLI::Range(1, 100000))
       ->capture_default_str();
+  app.add_option("--calib-method", calib_method,
+                 "activation ranges: minmax (all values seen), percentile (--calib-percentile) or mse (least "
+                 "expected squared quantisation error per tensor)")
+      ->check(CLI::IsMember({"minmax", "percentile", "mse"}))->capture_default_str();
+  app.add_option("--calib-percentile", calib_percentile, "with --calib-method percentile: the upper percentile kept")
+      ->check(CLI::Range(50.0, 100.0))->capture_default_str();
   app.add_option("--report-trajectories", report_trajectories, "test trajectories scored in the report")
       ->check(CLI::Range(1, 100000))->capture_default_str();
   app.add_option("--horizon", horizon, "predicted frames scored (frames 2 .. horizon + 1)")->capture_default_str();
@@ -174,7 +182,10 @@ int main(int argc, char** argv) {
       const std::int64_t t = (static_cast<std::int64_t>(i) * 7) % data.frames();
       calib.emplace_back(data.image(k, t), data.image(k, t) + bytes);
     }
-    const rbd::exporter::Calibration cal = rbd::exporter::calibrate(f32, calib);
+    rbd::exporter::CalibrationOptions calib_options;
+    calib_options.method = rbd::exporter::parse_calibration_method(calib_method);
+    calib_options.percentile = calib_percentile;
+    const rbd::exporter::Calibration cal = rbd::exporter::calibrate(f32, calib, calib_options);
     const std::string i8 = rbd::exporter::build_int8_model(spec, cal);
 
     // Report on test trajectories.
@@ -231,7 +242,7 @@ int main(int argc, char** argv) {
     report["files"] = {{"f32", out + ".f32.rbdm"}, {"int8", out + ".int8.rbdm"}, {"f32_bytes", f32.size()},
                        {"int8_bytes", i8.size()}, {"int8_over_f32", static_cast<double>(i8.size()) / static_cast<double>(f32.size())}};
     report["arena_bytes"] = {{"f32", rbd::required_arena_bytes(rt32.model)}, {"int8", rbd::required_arena_bytes(rt8.model)}};
-    report["calibration"] = {{"frames", cal.frames}, {"method", "min/max per tensor over training frames, widened to include 0"}};
+    report["calibration"] = {{"frames", cal.frames}, {"method", rbd::exporter::describe(calib_options)}};
     report["libtorch_vs_runtime_f32"] = {{"max_abs_R_entry_difference", max_R_diff},
                                          {"max_abs_decoder_output_difference", max_decoder_diff}};
     report["int8_vs_f32_latent_attitude_deg"] = {{"median", median(angle_deg)},

@@ -458,34 +458,40 @@ std::string build_int8_model(const ModelSpec& spec, const Calibration& cal) {
 }
 
 namespace {
-struct Recorder {
-  std::vector<Range>* ranges;
-};
-void record(void* ctx, std::uint32_t layer, const void* output, std::uint32_t n) {
-  auto* r = static_cast<Recorder*>(ctx);
-  const float* y = static_cast<const float*>(output);
-  for (std::uint32_t i = 0; i < n; ++i) {
-    (*r->ranges)[layer + 1].add(static_cast<double>(y[i]));
-  }
-}
-}  // namespace
 
-Calibration calibrate(const std::string& f32_model_bytes, const std::vector<std::vector<std::uint8_t>>& images) {
-  // The runtime reads from a 4-byte aligned buffer.
-  std::vector<std::uint32_t> aligned((f32_model_bytes.size() + 3) / 4);
-  std::memcpy(aligned.data(), f32_model_bytes.data(), f32_model_bytes.size());
+// Where a calibration pass sends each tensor's values: network (0 encoder,
+// 1 decoder), tensor index ([0] input, [i + 1] layer i), values.
+using TensorSink = std::function<void(int, std::size_t, const float*, std::size_t)>;
+
+struct LoadedFloatModel {
+  std::vector<std::uint32_t> bytes;  // the runtime reads from a 4-byte aligned buffer
   rbd::Model model{};
-  rbd::ModelCheck why{};
-  if (rbd::load_model(reinterpret_cast<const std::uint8_t*>(aligned.data()), f32_model_bytes.size(), &model, &why) !=
-      rbd::Status::kOk) {
-    throw std::runtime_error(std::string("calibration: the float model does not load: ") + why.reason);
+  explicit LoadedFloatModel(const std::string& f32_model_bytes) : bytes((f32_model_bytes.size() + 3) / 4) {
+    std::memcpy(bytes.data(), f32_model_bytes.data(), f32_model_bytes.size());
+    rbd::ModelCheck why{};
+    if (rbd::load_model(reinterpret_cast<const std::uint8_t*>(bytes.data()), f32_model_bytes.size(), &model, &why) !=
+        rbd::Status::kOk) {
+      throw std::runtime_error(std::string("calibration: the float model does not load: ") + why.reason);
+    }
+    if (model.number_type != rbd::NumberType::kFloat32) {
+      throw std::runtime_error("calibration needs the float32 model");
+    }
   }
-  if (model.number_type != rbd::NumberType::kFloat32) {
-    throw std::runtime_error("calibration needs the float32 model");
-  }
-  Calibration cal;
-  cal.encoder.resize(model.encoder.layer_count + 1);
-  cal.decoder.resize(model.has_decoder ? model.decoder.layer_count + 1 : 0);
+};
+
+struct SinkContext {
+  const TensorSink* sink;
+  int network;
+};
+void forward_layer(void* ctx, std::uint32_t layer, const void* output, std::uint32_t n) {
+  const auto* c = static_cast<const SinkContext*>(ctx);
+  (*c->sink)(c->network, layer + 1, static_cast<const float*>(output), n);
+}
+
+// Runs the float model over the images and sends every tensor to the sink;
+// returns the number of frames the decoder also saw.
+std::size_t calibration_pass(const rbd::Model& model, const std::vector<std::vector<std::uint8_t>>& images,
+                             const TensorSink& sink) {
   std::vector<std::uint32_t> arena((rbd::required_arena_bytes(model) + 3) / 4 + 1);
   // Buffer 1 starts right after the largest buffer-0 tensor (in floats).
   const std::size_t second =
@@ -495,6 +501,7 @@ Calibration calibrate(const std::string& f32_model_bytes, const std::vector<std:
   void* const buffers[2] = {buf0, buf1};
   const std::size_t pixels = static_cast<std::size_t>(model.image_height) * model.image_width;
   const std::uint32_t C = model.image_channels;
+  std::size_t frames = 0;
   for (const std::vector<std::uint8_t>& img : images) {
     if (img.size() != pixels * C) {
       throw std::runtime_error("calibration image has the wrong size");
@@ -504,12 +511,10 @@ Calibration calibrate(const std::string& f32_model_bytes, const std::vector<std:
         buf0[c * pixels + p] = static_cast<float>(img[p * C + c]) * (1.0f / 255.0f);
       }
     }
-    for (std::size_t i = 0; i < C * pixels; ++i) {
-      cal.encoder[0].add(static_cast<double>(buf0[i]));
-    }
-    Recorder rec{&cal.encoder};
+    sink(0, 0, buf0, C * pixels);
+    SinkContext enc{&sink, 0};
     const void* out = nullptr;
-    if (rbd::run_network(model, rbd::NetworkId::kEncoder, buffers, &out, record, &rec) != rbd::Status::kOk) {
+    if (rbd::run_network(model, rbd::NetworkId::kEncoder, buffers, &out, forward_layer, &enc) != rbd::Status::kOk) {
       throw std::runtime_error("calibration: encoder failed");
     }
     if (model.has_decoder) {
@@ -520,16 +525,77 @@ Calibration calibrate(const std::string& f32_model_bytes, const std::vector<std:
         continue;  // a degenerate encoding gives no decoder input
       }
       const float x[6] = {R.m[0][0], R.m[1][0], R.m[2][0], R.m[0][1], R.m[1][1], R.m[2][1]};
-      for (int i = 0; i < 6; ++i) {
-        buf0[i] = x[i];
-        cal.decoder[0].add(static_cast<double>(x[i]));
-      }
-      Recorder drec{&cal.decoder};
-      if (rbd::run_network(model, rbd::NetworkId::kDecoder, buffers, &out, record, &drec) != rbd::Status::kOk) {
+      std::memcpy(buf0, x, sizeof x);
+      sink(1, 0, buf0, 6);
+      SinkContext dec{&sink, 1};
+      if (rbd::run_network(model, rbd::NetworkId::kDecoder, buffers, &out, forward_layer, &dec) != rbd::Status::kOk) {
         throw std::runtime_error("calibration: decoder failed");
       }
     }
-    ++cal.frames;
+    ++frames;
+  }
+  return frames;
+}
+
+// What follows tensor t (the output of layer t - 1) of a network of the
+// float model: the activation of layer t, if that is one.
+Transfer transfer_after(const schema::Network* net, std::size_t t) {
+  Transfer f;
+  if (net == nullptr || t >= net->layers()->size()) return f;
+  const schema::Activation* a = net->layers()->Get(static_cast<fb::uoffset_t>(t))->params_as_Activation();
+  if (a == nullptr) return f;
+  f.alpha = static_cast<double>(a->alpha());
+  switch (a->kind()) {
+    case schema::ActivationKind::Elu: f.kind = Transfer::Kind::kElu; break;
+    case schema::ActivationKind::Relu: f.kind = Transfer::Kind::kRelu; break;
+    case schema::ActivationKind::Sigmoid: f.kind = Transfer::Kind::kSigmoid; break;
+    default: break;
+  }
+  return f;
+}
+
+// Second pass for the histogram methods: each range becomes the clip the
+// method chooses over a histogram spanning the first pass's [min, max].
+void narrow_ranges(const rbd::Model& model, const std::vector<std::vector<std::uint8_t>>& images,
+                   const CalibrationOptions& options, Calibration* cal) {
+  std::vector<Histogram> hist[2];
+  for (int n = 0; n < 2; ++n) {
+    for (const Range& r : n == 0 ? cal->encoder : cal->decoder) {
+      hist[n].emplace_back(r.seen ? r.min : 0.0, r.seen ? r.max : 0.0, options.bins);
+    }
+  }
+  calibration_pass(model, images, [&](int n, std::size_t t, const float* y, std::size_t count) {
+    for (std::size_t i = 0; i < count; ++i) hist[n][t].add(static_cast<double>(y[i]));
+  });
+  const auto* root = static_cast<const schema::Model*>(model.root);
+  for (int n = 0; n < 2; ++n) {
+    std::vector<Range>& ranges = n == 0 ? cal->encoder : cal->decoder;
+    const schema::Network* net = n == 0 ? root->encoder() : root->decoder();
+    // The encoder's input is the image (fixed scale 1/255), and the decoder's
+    // input is a rotation's columns: both keep their whole range.
+    for (std::size_t t = 1; t < ranges.size(); ++t) {
+      if (!ranges[t].seen) continue;
+      const ClipRange c = choose_clip(hist[n][t], options, transfer_after(net, t));
+      ranges[t].min = c.min;
+      ranges[t].max = c.max;
+    }
+  }
+}
+
+}  // namespace
+
+Calibration calibrate(const std::string& f32_model_bytes, const std::vector<std::vector<std::uint8_t>>& images,
+                      const CalibrationOptions& options) {
+  const LoadedFloatModel f(f32_model_bytes);
+  Calibration cal;
+  cal.encoder.resize(f.model.encoder.layer_count + 1);
+  cal.decoder.resize(f.model.has_decoder ? f.model.decoder.layer_count + 1 : 0);
+  cal.frames = calibration_pass(f.model, images, [&](int n, std::size_t t, const float* y, std::size_t count) {
+    Range& r = (n == 0 ? cal.encoder : cal.decoder)[t];
+    for (std::size_t i = 0; i < count; ++i) r.add(static_cast<double>(y[i]));
+  });
+  if (options.method != CalibrationMethod::kMinMax) {
+    narrow_ranges(f.model, images, options, &cal);
   }
   return cal;
 }

@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "calibration.h"
+
 namespace rbd::exporter {
 
 inline constexpr const char* kExporterVersion = "1.0.0";
@@ -101,8 +103,11 @@ std::string build_f32_model(const ModelSpec& spec);
 
 // Runs the float model in the flight runtime over calibration images
 // (H x W x C uint8 each) and records min/max of every tensor; the decoder
-// sees the rotations the encoder gives those images.
-Calibration calibrate(const std::string& f32_model_bytes, const std::vector<std::vector<std::uint8_t>>& images);
+// sees the rotations the encoder gives those images. Methods other than
+// min/max run a second pass and narrow each layer output's range
+// (calibration.h); the networks' inputs keep their whole range.
+Calibration calibrate(const std::string& f32_model_bytes, const std::vector<std::vector<std::uint8_t>>& images,
+                      const CalibrationOptions& options = {});
 
 // The int8 model file: weights symmetric per output channel, activations
 // asymmetric per tensor from the calibration ranges (docs/model-format.md).

@@ -144,6 +144,8 @@ if(RBD_BUILD_HOST_TOOLS)
   target_link_libraries(datagen_test PRIVATE rbd::datagen)
   rbd_host_test(model_test)
   target_link_libraries(model_test PRIVATE rbd::exporter_core)
+  rbd_host_test(calibration_test)
+  target_link_libraries(calibration_test PRIVATE rbd::exporter_core)
 
   find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
   add_executable(make_test_models model/make_test_models.cpp)

@@ -1,0 +1,126 @@
+// Activation range selection of the int8 calibration (exporter/calibration.h):
+// the histogram's quantiles, the expected quantisation error after the
+// activation that follows a tensor, and the clips each method chooses.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "calibration.h"
+#include "model_builder.h"
+#include "model_fixtures.h"
+#include "rbd/model.h"
+
+namespace {
+
+std::vector<std::vector<std::uint8_t>> calibration_frames() {
+  std::vector<std::vector<std::uint8_t>> frames;
+  for (std::uint32_t k = 0; k < 16; ++k) frames.push_back(rbd_test::synthetic_frame(k));
+  return frames;
+}
+
+using rbd::exporter::CalibrationMethod;
+using rbd::exporter::CalibrationOptions;
+using rbd::exporter::Histogram;
+using rbd::exporter::Transfer;
+
+// A million values spread evenly over [0, 1000) and one outlier at 3000.
+Histogram uniform_with_outlier() {
+  Histogram h(0.0, 3000.0, 6000);
+  for (int i = 0; i < 1000000; ++i) h.add(0.001 * i);
+  h.add(3000.0);
+  return h;
+}
+
+TEST(Calibration, HistogramQuantilesInterpolateWithinBins) {
+  const Histogram h = uniform_with_outlier();
+  EXPECT_DOUBLE_EQ(h.total(), 1000001.0);
+  EXPECT_NEAR(h.quantile(0.5), 500.0, 0.5);
+  EXPECT_NEAR(h.quantile(0.99), 990.0, 0.5);
+  EXPECT_NEAR(h.quantile(1.0), 3000.0, 0.5);
+  EXPECT_NEAR(h.quantile(0.0), 0.0, 0.5);
+}
+
+TEST(Calibration, MinMaxKeepsTheOutlierAndMseClipsIt) {
+  const Histogram h = uniform_with_outlier();
+  CalibrationOptions o;
+  o.bins = 6000;
+  const auto minmax = rbd::exporter::choose_clip(h, o);
+  EXPECT_DOUBLE_EQ(minmax.max, 3000.0);
+  o.method = CalibrationMethod::kMse;
+  const auto mse = rbd::exporter::choose_clip(h, o);
+  // The clip c minimises 1e6 (c / 255)^2 / 12 + (3000 - c)^2 (the rest's
+  // rounding against the outlier's clipping): c = 3000 / (1 + 1e6 / (12 255^2)) = 1315.
+  EXPECT_NEAR(mse.max, 1315.0, 3.0);
+  EXPECT_LT(h.quantisation_mse(mse.min, mse.max), h.quantisation_mse(minmax.min, minmax.max));
+  o.method = CalibrationMethod::kPercentile;
+  o.percentile = 99.0;
+  EXPECT_NEAR(rbd::exporter::choose_clip(h, o).max, 990.0, 0.5);
+}
+
+// A pre-activation tensor in [-20, 10] followed by an ELU: the negative
+// side maps to about -1 below -5, so its error after the ELU is tiny and
+// the clip gives the positive side the levels.
+TEST(Calibration, MseAfterAnEluClipsTheFlatNegativeTail) {
+  Histogram h(-20.0, 10.0, 2048);
+  for (int i = 0; i <= 3000; ++i) h.add(-20.0 + 0.01 * i);
+  CalibrationOptions o;
+  o.method = CalibrationMethod::kMse;
+  const Transfer identity{};
+  const Transfer elu{Transfer::Kind::kElu, 1.0};
+  const auto plain = rbd::exporter::choose_clip(h, o, identity);
+  const auto after_elu = rbd::exporter::choose_clip(h, o, elu);
+  EXPECT_LT(plain.min, -15.0);  // uniform values: clipping costs more than it saves
+  EXPECT_GT(after_elu.min, -12.0);
+  EXPECT_LT(after_elu.min, -2.0);
+  EXPECT_LT(h.quantisation_mse(after_elu.min, after_elu.max, elu), h.quantisation_mse(plain.min, plain.max, elu));
+  // The ELU's slope and value.
+  EXPECT_DOUBLE_EQ(elu.value(2.0), 2.0);
+  EXPECT_NEAR(elu.value(-1.0), std::exp(-1.0) - 1.0, 1e-15);
+  EXPECT_NEAR(elu.slope(-1.0), std::exp(-1.0), 1e-15);
+  const Transfer relu{Transfer::Kind::kRelu, 1.0};
+  EXPECT_DOUBLE_EQ(relu.slope(-3.0), 0.0);
+  EXPECT_DOUBLE_EQ(h.quantisation_mse(0.0, 10.0, relu) > 0.0, true);
+}
+
+TEST(Calibration, MethodNamesParseAndUnknownOnesThrow) {
+  EXPECT_EQ(rbd::exporter::parse_calibration_method("mse"), CalibrationMethod::kMse);
+  EXPECT_EQ(rbd::exporter::parse_calibration_method("minmax"), CalibrationMethod::kMinMax);
+  EXPECT_EQ(rbd::exporter::parse_calibration_method("percentile"), CalibrationMethod::kPercentile);
+  EXPECT_THROW(rbd::exporter::parse_calibration_method("max"), std::runtime_error);
+  CalibrationOptions bad;
+  bad.method = CalibrationMethod::kPercentile;
+  bad.percentile = 30.0;
+  EXPECT_THROW(rbd::exporter::choose_clip(uniform_with_outlier(), bad), std::runtime_error);
+}
+
+// On a paper-size network, every method gives a model that loads, and the
+// histogram methods only ever narrow a layer output's range (the inputs
+// keep theirs).
+TEST(Calibration, HistogramMethodsNarrowLayerRangesOfARealNetwork) {
+  const rbd::exporter::ModelSpec spec = rbd_test::paper_size_spec(3);
+  const std::string f32 = rbd::exporter::build_f32_model(spec);
+  const auto frames = calibration_frames();
+  const rbd::exporter::Calibration minmax = rbd::exporter::calibrate(f32, frames);
+  CalibrationOptions o;
+  o.method = CalibrationMethod::kMse;
+  const rbd::exporter::Calibration mse = rbd::exporter::calibrate(f32, frames, o);
+  ASSERT_EQ(mse.encoder.size(), minmax.encoder.size());
+  EXPECT_EQ(mse.encoder[0].min, minmax.encoder[0].min);
+  EXPECT_EQ(mse.encoder[0].max, minmax.encoder[0].max);
+  EXPECT_EQ(mse.decoder[0].max, minmax.decoder[0].max);
+  int narrowed = 0;
+  for (std::size_t t = 1; t < mse.encoder.size(); ++t) {
+    EXPECT_GE(mse.encoder[t].min, minmax.encoder[t].min - 1e-9) << t;
+    EXPECT_LE(mse.encoder[t].max, minmax.encoder[t].max + 1e-9) << t;
+    narrowed += (mse.encoder[t].max < minmax.encoder[t].max || mse.encoder[t].min > minmax.encoder[t].min);
+  }
+  EXPECT_GT(narrowed, 0);
+  const std::string i8 = rbd::exporter::build_int8_model(spec, mse);
+  const rbd_test::AlignedModel aligned(i8);
+  rbd::Model loaded{};
+  EXPECT_EQ(rbd::load_model(aligned.data(), aligned.size, &loaded), rbd::Status::kOk);
+}
+
+}  // namespace
