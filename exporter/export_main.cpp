@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <torch/torch.h>
 
@@ -76,17 +77,20 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-// Mean pixel MSE of frames 2 .. horizon + 1 predicted by the runtime from frames 0 and 1.
-double runtime_rollout_mse(RuntimeModel& rt, const rbd::trainer::Dataset& data, std::int64_t k, std::int64_t horizon) {
+// Mean pixel MSE of frames 2 .. horizon + 1 predicted by the runtime from
+// frames 0 and 1; none if the runtime refuses the pair (a degenerate
+// encoding, or a rate beyond the integrator's step: kRateOutOfRange).
+std::optional<double> runtime_rollout_mse(RuntimeModel& rt, const rbd::trainer::Dataset& data, std::int64_t k,
+                                          std::int64_t horizon) {
   const std::size_t bytes = static_cast<std::size_t>(data.image_bytes());
   rbd::EstimatedState s{};
   if (rt.predictor.estimate_state(data.image(k, 0), data.image(k, 1), bytes, &s) != rbd::Status::kOk) {
-    return 1.0;  // a degenerate encoding scores as a blank miss
+    return std::nullopt;
   }
   std::vector<rbd::RigidBodyState> future(static_cast<std::size_t>(horizon + 1));
   if (rt.predictor.rollout(s.state(), static_cast<std::uint32_t>(horizon + 1), future.data(),
                            static_cast<std::uint32_t>(horizon + 1)) != rbd::Status::kOk) {
-    return 1.0;
+    return std::nullopt;
   }
   std::vector<std::uint8_t> img(bytes);
   double sum = 0.0;
@@ -194,6 +198,7 @@ int main(int argc, char** argv) {
     horizon = std::min<std::int64_t>(horizon, data.frames() - 2);
     double max_R_diff = 0.0, max_decoder_diff = 0.0;
     std::vector<double> angle_deg, mse32, mse8;
+    int refused32 = 0, refused8 = 0;
     rbd::host::ProgressBar bar("report", n_report);
     for (std::int64_t j = 0; j < n_report; ++j) {
       const std::int64_t k = split.test[static_cast<std::size_t>(j)];
@@ -221,13 +226,21 @@ int main(int argc, char** argv) {
         const float* r = ref.data_ptr<float>();
         for (std::int64_t i = 0; i < ref.numel(); ++i) max_decoder_diff = std::max(max_decoder_diff, std::fabs(static_cast<double>(y[i] - r[i])));
       }
-      mse32.push_back(1e3 * runtime_rollout_mse(rt32, data, k, horizon));
-      mse8.push_back(1e3 * runtime_rollout_mse(rt8, data, k, horizon));
+      // Both files are scored on the trajectories that both predict.
+      const std::optional<double> e32 = runtime_rollout_mse(rt32, data, k, horizon);
+      const std::optional<double> e8 = runtime_rollout_mse(rt8, data, k, horizon);
+      refused32 += !e32;
+      refused8 += !e8;
+      if (e32 && e8) {
+        mse32.push_back(1e3 * *e32);
+        mse8.push_back(1e3 * *e8);
+      }
       bar.update(j + 1);
     }
     bar.finish();
     auto mean_std = [](const std::vector<double>& v) {
       double m = 0.0, s = 0.0;
+      if (v.empty()) return std::pair{m, s};
       for (double x : v) m += x / static_cast<double>(v.size());
       for (double x : v) s += (x - m) * (x - m) / static_cast<double>(v.size());
       return std::pair{m, std::sqrt(s)};
@@ -248,7 +261,8 @@ int main(int argc, char** argv) {
     report["int8_vs_f32_latent_attitude_deg"] = {{"median", median(angle_deg)},
                                                  {"max", angle_deg.empty() ? 0.0 : *std::max_element(angle_deg.begin(), angle_deg.end())},
                                                  {"frames", angle_deg.size()}};
-    report["pixel_mse_x1e3"] = {{"horizon", horizon}, {"trajectories", n_report},
+    report["pixel_mse_x1e3"] = {{"horizon", horizon}, {"trajectories", mse32.size()},
+                                {"refused_by_the_runtime", {{"f32", refused32}, {"int8", refused8}}},
                                 {"f32", {{"mean", m32}, {"std", s32}}}, {"int8", {{"mean", m8}, {"std", s8}}},
                                 {"int8_over_f32", m32 > 0 ? m8 / m32 : 0.0}};
     report["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -262,8 +276,12 @@ int main(int argc, char** argv) {
                 max_decoder_diff);
     std::printf("int8 vs float32 latent attitude: median %.3f deg, max %.3f deg over %zu test frames\n",
                 median(angle_deg), report["int8_vs_f32_latent_attitude_deg"]["max"].get<double>(), angle_deg.size());
-    std::printf("%lld-step pixel MSE x1e3 on %lld test trajectories (runtime): float32 %.3f +- %.3f, int8 %.3f +- %.3f\n",
-                static_cast<long long>(horizon), static_cast<long long>(n_report), m32, s32, m8, s8);
+    std::printf("%lld-step pixel MSE x1e3 on %zu test trajectories (runtime): float32 %.3f +- %.3f, int8 %.3f +- %.3f\n",
+                static_cast<long long>(horizon), mse32.size(), m32, s32, m8, s8);
+    if (refused32 + refused8 > 0) {
+      std::printf("refused by the runtime (two-frame state or rollout), left out of both: float32 %d, int8 %d of %lld\n",
+                  refused32, refused8, static_cast<long long>(n_report));
+    }
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "rbd-export: %s\n", e.what());
