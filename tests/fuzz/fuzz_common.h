@@ -64,9 +64,8 @@ inline bool orthonormal(const rbd::Mat3& R, double tol) {
 }
 
 // kRateOutOfRange: estimate_state and rollout refuse a rate that turns the
-// body more than kMaxStepRotation per sub-step (rbd/limits.h). Matched by
-// its name, so that the harnesses also build against a runtime without it.
-inline bool rate_out_of_range(rbd::Status s) { return std::strcmp(rbd::status_name(s), "rate_out_of_range") == 0; }
+// body more than kMaxStepRotation per sub-step (rbd/limits.h).
+inline bool rate_out_of_range(rbd::Status s) { return s == rbd::Status::kRateOutOfRange; }
 
 // The statuses estimate_state documents for frames of the right size.
 inline bool estimate_status(rbd::Status s) {
