@@ -129,13 +129,18 @@ def main():
         sys.exit("usage: scripts/models-readme.py [--body %s]" % "|".join(BODIES))
     print("""# Shipped models
 
-Twelve models, a float32 and an int8 file for each of the six bodies,
-trained on the CPU with a small budget (one or two epochs): they have learned
-colour, position and coarse motion, not the attitude, and predict blurred
-images. docs/RESULTS.md compares them with the baselines.
+Twelve models, a float32 and an int8 file for each of the six bodies.
+**The prism's** were trained without labels by the chart recipe
+(`./rbd reproduce --body prism --recipe chart`, section below): its encoder
+finds the attitude to a median of 6.8° and its J is within 0.6 % of the
+truth; docs/RESULTS.md ("The prism, learned without labels") scores it in
+the flight runtime. **The other five** were trained by the paper's recipe on
+the CPU with a small budget (one epoch): they have learned colour, position
+and coarse motion, not the attitude, and predict blurred images.
+docs/RESULTS.md compares them with the baselines.
 Written by `scripts/models-readme.py` from the runs and the reports.
 
-Every model is made by one command, `./rbd reproduce --body NAME`, which runs:
+Every paper-recipe model is made by one command, `./rbd reproduce --body NAME`, which runs:
 
 ```
 ./rbd datagen --body NAME --out data/NAME                      # n 1000, steps 100, dt 1e-3, seed 0
@@ -148,11 +153,20 @@ Every model is made by one command, `./rbd reproduce --body NAME`, which runs:
 
 E is 2 for the prism and 1 for the other bodies; T defaults to 2 (`--threads`).
 Pass `--threads 1` to use the shipped five runs' thread count. The shipped files were
-exported with `--out models/NAME`. The prism model was trained with 2
-threads, as one run on its own (with `--epochs 100 --max-minutes 30`, whose
-best checkpoint is the end of epoch 2). The other five were trained with 1
-thread, two runs at a time. Calibration: min/max of every tensor over 512
-training frames, each range widened to include 0 (docs/model-format.md).
+exported with `--out models/NAME`. The five paper-recipe models were
+trained with 1 thread, two runs at a time. The prism model is the chart
+recipe's instead, made by one command too, with 2 threads, as one run on
+its own:
+
+```
+./rbd reproduce --body prism --recipe chart --so3-only --minutes 95   # runs/prism-chart, runs/prism-so3-chart
+./rbd export --run runs/prism-so3-chart --checkpoint best --out models/prism \\
+             --calib-frames 512 --report-trajectories 50
+```
+Calibration of the five: min/max of every tensor
+over 512 training frames, each range widened to include 0; of the prism: the
+least expected quantisation error after each tensor's activation (`mse`, now
+`rbd-export`'s default; docs/model-format.md).
 The runtime's MSE differs slightly from `rbd-eval`'s: 50 trajectories, not
 200, and the runtime decodes to bytes before scoring.
 
