@@ -4,7 +4,7 @@
 Reads, for each body B (Python standard library only):
   runs/B-abl-{all,dyn,dyn-ae,dyn-latent}/eval-test.json   ./rbd ablation (so3, one loss preset each)
   runs/B-hgn/eval-test.json                                ./rbd ablation (hgn)
-  runs/B-{so3,lstm,node}/eval-test.json                    ./rbd reproduce (the shipped budget)
+  runs/B-{so3,lstm,node}/eval-test.json                    ./rbd reproduce --recipe paper (the shipped budget)
   runs/*/ablation.log                                      windows per second of each run
 and prints Markdown: the test pixel MSE x1e3 (mean +- std over trajectories)
 of HGN beside the other models, the ablation table (the paper's appendix

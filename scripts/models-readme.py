@@ -140,7 +140,7 @@ and coarse motion, not the attitude, and predict blurred images.
 docs/RESULTS.md compares them with the baselines.
 Written by `scripts/models-readme.py` from the runs and the reports.
 
-Every paper-recipe model is made by one command, `./rbd reproduce --body NAME`, which runs:
+Every paper-recipe model is made by one command, `./rbd reproduce --body NAME --recipe paper`, which runs:
 
 ```
 ./rbd datagen --body NAME --out data/NAME                      # n 1000, steps 100, dt 1e-3, seed 0
@@ -159,7 +159,7 @@ recipe's instead, made by one command too, with 2 threads, as one run on
 its own:
 
 ```
-./rbd reproduce --body prism --recipe chart --so3-only --minutes 95   # runs/prism-chart, runs/prism-so3-chart
+./rbd reproduce --body prism --so3-only   # the default recipe, chart, --minutes 95: runs/prism-chart, runs/prism-so3-chart
 ./rbd export --run runs/prism-so3-chart --checkpoint best --out models/prism \\
              --calib-frames 512 --report-trajectories 50
 ```
