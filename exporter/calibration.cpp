@@ -27,15 +27,15 @@ std::string describe(const CalibrationOptions& o) {
   return "";
 }
 
-double Transfer::value(double x) const {
-  switch (kind) {
-    case Kind::kIdentity:
+double activation_value(Activation a, double alpha, double x) {
+  switch (a) {
+    case Activation::kIdentity:
       return x;
-    case Kind::kElu:
+    case Activation::kElu:
       return x > 0.0 ? x : alpha * (std::exp(x) - 1.0);
-    case Kind::kRelu:
+    case Activation::kRelu:
       return x > 0.0 ? x : 0.0;
-    case Kind::kSigmoid:
+    case Activation::kSigmoid:
       return 1.0 / (1.0 + std::exp(-x));
   }
   return x;

@@ -22,6 +22,10 @@
 
 namespace rbd::exporter {
 
+// The networks' non-linearities (the schema's ActivationKind, same values).
+enum class Activation { kIdentity = 0, kElu = 1, kRelu = 2, kSigmoid = 3 };
+double activation_value(Activation a, double alpha, double x);
+
 enum class CalibrationMethod { kMinMax, kPercentile, kMse };
 
 struct CalibrationOptions {
@@ -38,10 +42,10 @@ std::string describe(const CalibrationOptions& options);
 // The function applied to a tensor after its quantisation (the activation
 // layer that follows it), so that errors are weighed where they matter.
 struct Transfer {
-  enum class Kind { kIdentity, kElu, kRelu, kSigmoid };
+  using Kind = Activation;
   Kind kind = Kind::kIdentity;
   double alpha = 1.0;  // ELU's alpha
-  double value(double x) const;
+  double value(double x) const { return activation_value(kind, alpha, x); }
   double slope(double x) const;
 };
 

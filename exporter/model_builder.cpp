@@ -424,20 +424,6 @@ void quantize_multiplier(double m, std::int32_t* multiplier, std::uint32_t* shif
   *shift = static_cast<std::uint32_t>(s);
 }
 
-double activation_value(Activation a, double alpha, double x) {
-  switch (a) {
-    case Activation::kIdentity:
-      return x;
-    case Activation::kElu:
-      return x > 0.0 ? x : alpha * (std::exp(x) - 1.0);
-    case Activation::kRelu:
-      return x > 0.0 ? x : 0.0;
-    case Activation::kSigmoid:
-      return 1.0 / (1.0 + std::exp(-x));
-  }
-  return x;
-}
-
 std::string build_f32_model(const ModelSpec& spec) {
   fb::FlatBufferBuilder b(1 << 16);
   const Common c = build_common(b, spec, "float32");

@@ -18,7 +18,6 @@ namespace rbd::exporter {
 inline constexpr const char* kExporterVersion = "1.0.0";
 
 enum class LayerType { kConv2d, kDense, kMaxPool2d, kUpsample, kActivation, kChannelAffine };
-enum class Activation { kIdentity = 0, kElu = 1, kRelu = 2, kSigmoid = 3 };
 
 struct TensorShape {
   std::uint32_t channels = 0, height = 0, width = 0;
@@ -121,6 +120,5 @@ struct QuantParams {
 QuantParams choose_quant(const Range& r);  // range widened to include 0
 // m = M 2^-shift with M in [2^30, 2^31); throws if shift leaves [1, 62].
 void quantize_multiplier(double m, std::int32_t* multiplier, std::uint32_t* shift);
-double activation_value(Activation a, double alpha, double x);
 
 }  // namespace rbd::exporter
