@@ -231,6 +231,7 @@ int main(int argc, char** argv) {
     };
 
     std::vector<double> mse_per_traj, hold_per_traj;
+    std::vector<std::int64_t> scored_ids;
     std::vector<double> mse_per_step(horizon, 0.0);
     std::vector<Eigen::Matrix3d> encoded, encoded_truth, predicted, predicted_truth;
     nlohmann::json failed = nlohmann::json::array();
@@ -251,6 +252,7 @@ int main(int argc, char** argv) {
       for (std::uint32_t j = 0; j < horizon; ++j) mse_per_step[j] += r.mse_per_step[j];
       mse_per_traj.push_back(1e3 * r.mse);
       hold_per_traj.push_back(1e3 * r.hold);
+      scored_ids.push_back(k);
       if (!r.strip_truth.empty()) {
         const std::filesystem::path parent = std::filesystem::path(strip_path).parent_path();
         if (!parent.empty()) std::filesystem::create_directories(parent);
@@ -270,6 +272,24 @@ int main(int argc, char** argv) {
     const MeanStd att = mean_std(pred_err_deg);
     const MeanStd hold = mean_std(hold_per_traj);
     const MeanStd att_last = mean_std(last_err);
+    // Per trajectory: the mean predicted error, and the encoder's aligned error on each observed frame.
+    const std::vector<double> enc_err = rbd::host::aligned_angle_errors(alignment, encoded, encoded_truth);
+    nlohmann::json per_traj = nlohmann::json::array();
+    std::vector<double> traj_means;
+    for (std::int64_t t = 0; t < n_scored; ++t) {
+      double sum = 0.0;
+      for (std::uint32_t s = 0; s < horizon; ++s) sum += pred_err_deg[static_cast<std::size_t>(t) * horizon + s];
+      traj_means.push_back(sum / horizon);
+      std::vector<double> frames_deg;
+      for (std::uint32_t s = 0; s < observe; ++s) {
+        frames_deg.push_back(enc_err[static_cast<std::size_t>(t) * observe + s] * kRadToDeg);
+      }
+      per_traj.push_back({{"trajectory", scored_ids[static_cast<std::size_t>(t)]},
+                          {"predicted_mean", traj_means.back()}, {"encoder", frames_deg}});
+    }
+    std::vector<double> sorted_means = traj_means;
+    std::sort(sorted_means.begin(), sorted_means.end());
+    const double traj_median = sorted_means[sorted_means.size() / 2];
 
     nlohmann::json j;
     j["model"] = model_path;
@@ -290,6 +310,8 @@ int main(int argc, char** argv) {
                                {"predicted_mean", att.mean},
                                {"predicted_std", att.std},
                                {"predicted_last_step_mean", att_last.mean},
+                               {"predicted_trajectory_median", traj_median},
+                               {"per_trajectory", per_traj},
                                {"alignment", "latent ~ A truth C^T, least squares over the encoded frames 0 .. " +
                                                  std::to_string(observe - 1)}};
     if (!json_path.empty()) rbd::host::write_file_atomic(json_path, j.dump(2) + "\n");

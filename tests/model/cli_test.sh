@@ -56,6 +56,21 @@ mean=$(tr -d ' \n' < "$work/score.json" | sed -n 's/.*"pixel_mse_x1e3":{"mean":\
 awk -v a="$m0" -v b="$m1" -v m="$mean" 'BEGIN { d = (a + b) / 2 - m; exit !(m > 0 && d < 1e-9 * m && d > -1e-9 * m) }' \
   || fail "score mean $mean is not the mean of predict's $m0 and $m1"
 grep -q '"predicted_mean"' "$work/score.json" || fail "score --json has no attitude error"
+# Per trajectory: one entry per scored trajectory, each with one encoder error per observed frame,
+# and the mean of the trajectories' predicted means is the overall mean (every trajectory has
+# the same horizon).
+python3 - "$work/score.json" <<'PY' || fail "score --json per_trajectory does not match its totals"
+import json, sys
+d = json.load(open(sys.argv[1]))
+a = d["attitude_error_deg"]
+per = a["per_trajectory"]
+assert len(per) == d["trajectories"], (len(per), d["trajectories"])
+assert all(len(t["encoder"]) == d["observed_frames"] for t in per)
+mean = sum(t["predicted_mean"] for t in per) / len(per)
+assert abs(mean - a["predicted_mean"]) <= 1e-9 * max(1.0, abs(mean)), (mean, a["predicted_mean"])
+means = sorted(t["predicted_mean"] for t in per)
+assert a["predicted_trajectory_median"] == means[len(means) // 2]
+PY
 # A split file picks the trajectories: {"test": [1]} scores trajectory 1 alone.
 echo '{"test": [1]}' > "$work/split.json"
 "$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 8 --split-file "$work/split.json" \
