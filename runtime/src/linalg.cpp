@@ -8,6 +8,17 @@ float norm(const Vec3& a) noexcept { return detmath::sqrt(dot(a, a)); }
 
 Mat3 identity() noexcept { return {{{1.0f, 0.0f, 0.0f}, {0.0f, 1.0f, 0.0f}, {0.0f, 0.0f, 1.0f}}}; }
 
+bool all_finite(const Mat3& a) noexcept {
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      if (!detmath::is_finite(a.m[r][c])) {
+        return false;
+      }
+    }
+  }
+  return true;
+}
+
 Mat3 transpose(const Mat3& a) noexcept {
   Mat3 t{};
   for (int r = 0; r < 3; ++r) {

@@ -66,17 +66,6 @@ void read_latent(const Model& m, const void* out, float z[6]) noexcept {
   }
 }
 
-bool all_finite(const Mat3& a) noexcept {
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) {
-      if (!detmath::is_finite(a.m[r][c])) {
-        return false;
-      }
-    }
-  }
-  return true;
-}
-
 // The decoder's output (CHW, float or int8) -> image (HWC bytes).
 void write_image(const Model& m, const void* out, std::uint8_t* image) noexcept {
   const std::uint32_t H = m.image_height;

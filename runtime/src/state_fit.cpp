@@ -191,17 +191,6 @@ bool damped_step(const Linearisation& L, float lambda, Params* x) noexcept {
   return true;
 }
 
-bool finite_matrix(const Mat3& R) noexcept {
-  for (int a = 0; a < 3; ++a) {
-    for (int b = 0; b < 3; ++b) {
-      if (!detmath::is_finite(R.m[a][b])) {
-        return false;
-      }
-    }
-  }
-  return true;
-}
-
 // kFitIterations Levenberg-Marquardt steps from theta (whose linearisation
 // is L); theta and L end at the best point found.
 void levenberg_marquardt(const Problem& pb, Params* theta, Linearisation* L) noexcept {
@@ -270,7 +259,7 @@ Status fit_state(const Mat3* inertial_R_body, std::uint32_t n_frames, const Iner
     return Status::kNonPositiveTimeStep;
   }
   for (std::uint32_t i = 0; i < n_frames; ++i) {
-    if (!finite_matrix(inertial_R_body[i])) {
+    if (!all_finite(inertial_R_body[i])) {
       return Status::kNotFinite;
     }
   }

@@ -52,6 +52,8 @@ Mat3 transpose(const Mat3& a) noexcept;
 Mat3 matmul(const Mat3& a, const Mat3& b) noexcept;
 Vec3 matvec(const Mat3& a, const Vec3& v) noexcept;
 float trace(const Mat3& a) noexcept;
+// True where all nine entries are finite.
+bool all_finite(const Mat3& a) noexcept;
 
 // hat(a) = [a]x, the skew-symmetric matrix with hat(a) b = a x b.
 Mat3 hat(const Vec3& a) noexcept;
