@@ -55,12 +55,15 @@ def chart_training_lines(b, run, cfg, ev, checkpoint):
     windows = sum(e["windows_per_s"] * e["train_seconds"] for e in epochs)
     threads = sorted({e["threads"] for e in epochs})
     enc = ev["latent_attitude_error_deg"]["encoder"]
+    lr_inertia = cfg.get("lr_inertia", 0.0)
+    j_rate = ("J at its own learning rate %g (`--lr-inertia`)" % lr_inertia if lr_inertia > 0
+              else "J at the stages' learning rate (`--lr-inertia 0`)")
     return [
-        "- Training: the label-free chart recipe (`rbd-chart`, then `rbd-train --chart` with the schedule `%s`); "
-        "the exported `checkpoint_%s.pt` is epoch %d, after %s windows and %.1f minutes of training, %s "
+        "- Training: the label-free chart recipe (`rbd-chart`, then `rbd-train --chart` with the schedule `%s`, "
+        "%s); the exported `checkpoint_%s.pt` is epoch %d, after %s windows and %.1f minutes of training, %s "
         "thread(s), batch %d, seed %d, on %s."
-        % (cfg["schedule"], checkpoint, epochs[-1]["epoch"], format(int(round(windows)), ","), train_s / 60.0,
-           "/".join(str(t) for t in threads), cfg["batch"], cfg["seed"], MACHINE),
+        % (cfg["schedule"], j_rate, checkpoint, epochs[-1]["epoch"], format(int(round(windows)), ","),
+           train_s / 60.0, "/".join(str(t) for t in threads), cfg["batch"], cfg["seed"], MACHINE),
         "- Evaluation (`rbd-eval --checkpoint %s`, LibTorch, %d test trajectories, from frames 0 and 1): "
         "pixel MSE ×1e3 **%.2f ± %.2f** (autoencoder floor %.2f); latent attitude error after alignment, "
         "mean %.1f°, median %.1f°; learned principal moments %s."
