@@ -10,6 +10,9 @@ evaluation and the quantisation report.
 
 Usage: scripts/models-readme.py > models/README.md
        scripts/models-readme.py --body B   (B's section only)
+       scripts/models-readme.py --update B [B ...]
+           (rewrites the header and B's sections of models/README.md in place,
+           keeping the others: for a machine without the other bodies' runs)
 """
 import json
 import os
@@ -124,23 +127,48 @@ def quantisation_lines(b, rep):
     return out
 
 
+def update(bodies, path=os.path.join("models", "README.md")):
+    """Rewrites the header and the named bodies' sections of an existing
+    README, keeping the other sections as they are (their runs need not be
+    on this machine)."""
+    with open(path) as f:
+        parts = f.read().split("\n## ")
+    kept = {p.split("\n", 1)[0].strip(): "## " + p.rstrip("\n") + "\n" for p in parts[1:]}
+    out = [HEADER]
+    for b in BODIES:
+        out.append(section(b) if b in bodies else kept.get(b, "## %s\n\nnot available\n" % b))
+    with open(path, "w") as f:
+        f.write("\n".join(out))
+
+
 def main():
     if len(sys.argv) == 3 and sys.argv[1] == "--body" and sys.argv[2] in BODIES:
         print(section(sys.argv[2]))
         return
+    if len(sys.argv) >= 3 and sys.argv[1] == "--update" and all(b in BODIES for b in sys.argv[2:]):
+        update(sys.argv[2:])
+        return
     if len(sys.argv) != 1:
-        sys.exit("usage: scripts/models-readme.py [--body %s]" % "|".join(BODIES))
-    print("""# Shipped models
+        sys.exit("usage: scripts/models-readme.py [--body B | --update B [B ...]], B one of %s" % "|".join(BODIES))
+    print(HEADER)
+    for b in BODIES:
+        try:
+            print(section(b))
+        except (OSError, KeyError, ValueError, IndexError) as e:
+            print("## %s\n\nnot available: %s\n" % (b, e), file=sys.stdout)
+
+
+HEADER = """# Shipped models
 
 Twelve models, a float32 and an int8 file for each of the six bodies.
-**The prism's** were trained without labels by the chart recipe
-(`./rbd reproduce --body prism --recipe chart`, section below): its encoder
-finds the attitude to a median of 6.8° and its J is within 0.6 % of the
-truth; docs/RESULTS.md ("The prism, learned without labels") scores it in
-the flight runtime. **The other five** were trained by the paper's recipe on
-the CPU with a small budget (one epoch): they have learned colour, position
-and coarse motion, not the attitude, and predict blurred images.
-docs/RESULTS.md compares them with the baselines.
+**The prism's and the cube's** were trained without labels by the chart
+recipe (`./rbd reproduce --body NAME`, sections below): their encoders find
+the attitude to a median of 6.8° and 7.0° on the test split, and their J is
+within 0.6 % and 0.1 % of the truth; docs/RESULTS.md ("The learned models")
+scores them in the flight runtime. **The other four** were trained by the
+paper's recipe on the CPU with a small budget (one epoch): they have learned
+colour, position and coarse motion, not the attitude, and predict blurred
+images. docs/RESULTS.md compares them with the baselines.
 Written by `scripts/models-readme.py` from the runs and the reports.
 
 Every paper-recipe model is made by one command, `./rbd reproduce --body NAME --recipe paper`, which runs:
@@ -155,32 +183,29 @@ Every paper-recipe model is made by one command, `./rbd reproduce --body NAME --
 ```
 
 E is 2 for the prism and 1 for the other bodies; T defaults to 2 (`--threads`).
-Pass `--threads 1` to use the shipped five runs' thread count. The shipped files were
-exported with `--out models/NAME`. The five paper-recipe models were
-trained with 1 thread, two runs at a time. The prism model is the chart
-recipe's instead, made by one command too, with 2 threads, as one run on
-its own:
+Pass `--threads 1` to use the shipped four runs' thread count. The shipped files were
+exported with `--out models/NAME`. The four paper-recipe models were
+trained with 1 thread, two runs at a time. The prism and cube models are the
+chart recipe's instead, each made by one command too, with 2 threads, as one
+run on its own (the prism before J had a learning rate of its own, hence
+`--lr-inertia 0`):
 
 ```
-./rbd reproduce --body prism --so3-only   # the default recipe, chart, --minutes 95: runs/prism-chart, runs/prism-so3-chart
-./rbd export --run runs/prism-so3-chart --checkpoint best --out models/prism \\
+./rbd reproduce --body prism --so3-only --lr-inertia 0   # the chart recipe, --minutes 95: runs/prism-chart, runs/prism-so3-chart
+./rbd reproduce --body cube --so3-only                   # the chart recipe with J's own rate 1e-3: runs/cube-chart, runs/cube-so3-chart
+./rbd export --run runs/NAME-so3-chart --checkpoint best --out models/NAME \\
              --calib-frames 512 --report-trajectories 50
 ```
-Calibration of the five: min/max of every tensor
-over 512 training frames, each range widened to include 0; of the prism: the
-least expected quantisation error after each tensor's activation (`mse`, now
-`rbd-export`'s default; docs/model-format.md).
+Calibration of the four: min/max of every tensor
+over 512 training frames, each range widened to include 0; of the prism and
+the cube: the least expected quantisation error after each tensor's
+activation (`mse`, now `rbd-export`'s default; docs/model-format.md).
 The runtime's MSE differs slightly from `rbd-eval`'s: 50 trajectories, not
 200, and the runtime decodes to bytes before scoring.
 
 `./rbd inspect models/NAME.int8.rbdm` verifies and describes a file. The test
 `shipped_models_verify` checks all twelve.
-""")
-    for b in BODIES:
-        try:
-            print(section(b))
-        except (OSError, KeyError, ValueError, IndexError) as e:
-            print("## %s\n\nnot available: %s\n" % (b, e), file=sys.stdout)
+"""
 
 
 if __name__ == "__main__":
