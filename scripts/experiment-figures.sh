@@ -116,3 +116,11 @@ attitude_figure attitude-reproduce.png "prism: ./rbd reproduce --recipe chart (E
   --title "prism: predicted attitude from the state fitted to 20 frames (E61, E62)" \
   --out "$OUT/attitude-predicted-fit.png" "$(curve E61-decoder-at-5e-5 e61-decoder-beside-fit-lr5e-5)" \
   "$(curve E62-decoder-at-1e-3 e62-decoder-own-rate)"
+# The ninth round (E67, E68): the cube with J at the stages' rate and at its own.
+cube_j=("E67-J-at-stage-rate=$CURVES/cube-e67-chart-recipe-22min.jsonl" "E68-J-at-1e-3=$CURVES/cube-e68-lr-inertia.jsonl")
+"$PLOT" --curves --metric J_m0 --x windows_seen --y-label "smallest normalised moment (truth 1)" \
+  --title "cube: J's smallest moment, E67 (stage rate), E68 (1e-3)" \
+  --out "$OUT/cube-J-rate.png" "${cube_j[@]}"
+"$PLOT" --curves --metric att_pred_fit_mean_deg --x windows_seen --y-label "deg" \
+  --title "cube: predicted from 20 frames, E67, E68" \
+  --out "$OUT/cube-predicted-fit.png" "${cube_j[@]}"

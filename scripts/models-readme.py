@@ -186,16 +186,18 @@ E is 2 for the prism and 1 for the other bodies; T defaults to 2 (`--threads`).
 Pass `--threads 1` to use the shipped four runs' thread count. The shipped files were
 exported with `--out models/NAME`. The four paper-recipe models were
 trained with 1 thread, two runs at a time. The prism and cube models are the
-chart recipe's instead, each made by one command too, with 2 threads, as one
+chart recipe's instead, each made by one command too, as one
 run on its own (the prism before J had a learning rate of its own, hence
 `--lr-inertia 0`):
 
 ```
-./rbd reproduce --body prism --so3-only --lr-inertia 0   # the chart recipe, --minutes 95: runs/prism-chart, runs/prism-so3-chart
+./rbd reproduce --body prism --so3-only --lr-inertia 0   # the chart recipe: runs/prism-chart, runs/prism-so3-chart
 ./rbd reproduce --body cube --so3-only                   # the chart recipe with J's own rate 1e-3: runs/cube-chart, runs/cube-so3-chart
-./rbd export --run runs/NAME-so3-chart --checkpoint best --out models/NAME \\
-             --calib-frames 512 --report-trajectories 50
+cp out/reproduce/NAME-chart.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to NAME.*
 ```
+The recipe exports `checkpoint_best.pt` and `checkpoint_last.pt` and keeps
+the one whose int8 file predicts the validation split's images better from
+20 fitted frames (docs/training.md); the report's `checkpoint` says which.
 Calibration of the four: min/max of every tensor
 over 512 training frames, each range widened to include 0; of the prism and
 the cube: the least expected quantisation error after each tensor's
