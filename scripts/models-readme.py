@@ -163,8 +163,8 @@ HEADER = """# Shipped models
 Twelve models, a float32 and an int8 file for each of the six bodies.
 **The prism's and the cube's** were trained without labels by the chart
 recipe (`./rbd reproduce --body NAME`, sections below): their encoders find
-the attitude to a median of 6.8° and 7.0° on the test split, and their J is
-within 0.6 % and 0.1 % of the truth; docs/RESULTS.md ("The learned models")
+the attitude to a median of 6.7° and 6.6° on the test split, and their J is
+within 0.6 % and 0.2 % of the truth; docs/RESULTS.md ("The learned models")
 scores them in the flight runtime. **The other four** were trained by the
 paper's recipe on the CPU with a small budget (one epoch): they have learned
 colour, position and coarse motion, not the attitude, and predict blurred
