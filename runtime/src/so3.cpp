@@ -12,17 +12,6 @@ bool finite3(const Vec3& v) noexcept {
   return detmath::is_finite(v.x) && detmath::is_finite(v.y) && detmath::is_finite(v.z);
 }
 
-bool finite_mat(const Mat3& a) noexcept {
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) {
-      if (!detmath::is_finite(a.m[r][c])) {
-        return false;
-      }
-    }
-  }
-  return true;
-}
-
 }  // namespace
 
 Status quat_normalize(const Quat& q, Quat* unit_q) noexcept {
@@ -70,7 +59,7 @@ Status shepperd_quaternion(const Mat3& R, Quat* q) noexcept {
   if (q == nullptr) {
     return Status::kInvalidArgument;
   }
-  if (!finite_mat(R)) {
+  if (!all_finite(R)) {
     return Status::kNotFinite;
   }
   const float tr = trace(R);
@@ -144,7 +133,7 @@ Status so3_log(const Mat3& R, Vec3* rotation_vector) noexcept {
   if (rotation_vector == nullptr) {
     return Status::kInvalidArgument;
   }
-  if (!finite_mat(R)) {
+  if (!all_finite(R)) {
     return Status::kNotFinite;
   }
   const Vec3 s = vee(R);  // sin(theta) n
