@@ -3,7 +3,7 @@
 
 For each body B it reads the run named in models/B.report.json ("run":
 runs/B-so3 for the paper's recipe, runs/B-so3-chart for the label-free chart
-recipe), its config.json, metrics.jsonl or learning_curve.jsonl and
+recipe, runs/B-so3-from-SOURCE for a run started from a look-alike body's), its config.json, metrics.jsonl or learning_curve.jsonl and
 eval-test.json, data/B/meta.json and the report (Python standard library
 only), and prints one section with the dataset, the training time, the
 evaluation and the quantisation report.
@@ -47,6 +47,19 @@ def moments_text(ev):
         100 * pm["max_rel_error"])
 
 
+def recipe_text(cfg):
+    lr_inertia = cfg.get("lr_inertia", 0.0)
+    j_rate = ("J at its own learning rate %g (`--lr-inertia`)" % lr_inertia if lr_inertia > 0
+              else "J at the stages' learning rate (`--lr-inertia 0`)")
+    if cfg.get("chart"):
+        return ("the label-free chart recipe (`rbd-chart`, then `rbd-train --chart` with the schedule `%s`, %s)"
+                % (cfg["schedule"], j_rate))
+    source = cfg["init_from"]["run"]
+    return ("from the label-free run `%s` of a body that looks the same (`rbd-train --init-from`, its networks "
+            "and J; its own training is not counted here), the schedule `%s`, %s"
+            % (os.path.relpath(source) if os.path.isabs(source) else source, cfg["schedule"], j_rate))
+
+
 def chart_training_lines(b, run, cfg, ev, checkpoint):
     # The training up to the exported checkpoint: the epochs of metrics.jsonl
     # up to the last best one (best) or all of them (last).
@@ -58,14 +71,10 @@ def chart_training_lines(b, run, cfg, ev, checkpoint):
     windows = sum(e["windows_per_s"] * e["train_seconds"] for e in epochs)
     threads = sorted({e["threads"] for e in epochs})
     enc = ev["latent_attitude_error_deg"]["encoder"]
-    lr_inertia = cfg.get("lr_inertia", 0.0)
-    j_rate = ("J at its own learning rate %g (`--lr-inertia`)" % lr_inertia if lr_inertia > 0
-              else "J at the stages' learning rate (`--lr-inertia 0`)")
     return [
-        "- Training: the label-free chart recipe (`rbd-chart`, then `rbd-train --chart` with the schedule `%s`, "
-        "%s); the exported `checkpoint_%s.pt` is epoch %d, after %s windows and %.1f minutes of training, %s "
-        "thread(s), batch %d, seed %d, on %s."
-        % (cfg["schedule"], j_rate, checkpoint, epochs[-1]["epoch"], format(int(round(windows)), ","),
+        "- Training: %s; the exported `checkpoint_%s.pt` is epoch %d, after %s windows and %.1f minutes of "
+        "training, %s thread(s), batch %d, seed %d, on %s."
+        % (recipe_text(cfg), checkpoint, epochs[-1]["epoch"], format(int(round(windows)), ","),
            train_s / 60.0, "/".join(str(t) for t in threads), cfg["batch"], cfg["seed"], MACHINE),
         "- Evaluation (`rbd-eval --checkpoint %s`, LibTorch, %d test trajectories, from frames 0 and 1): "
         "pixel MSE ×1e3 **%.2f ± %.2f** (autoencoder floor %.2f); latent attitude error after alignment, "
@@ -81,7 +90,7 @@ def section(b):
     cfg = load(os.path.join(run, "config.json"))
     meta = load(os.path.join("data", b, "meta.json"))
     ev = load(os.path.join(run, "eval-test.json"))
-    if cfg.get("chart"):
+    if cfg.get("chart") or (cfg.get("init_from") and cfg.get("schedule")):
         out = ["## %s\n" % b, dataset_line(b, meta, rep)] + chart_training_lines(b, run, cfg, ev, rep.get("checkpoint", "last"))
         return "\n".join(out + [""] + quantisation_lines(b, rep))
     epochs = metrics(os.path.join(run, "metrics.jsonl"))
