@@ -3,9 +3,9 @@
 
 For each body B it reads the run named in models/B.report.json ("run":
 runs/B-so3 for the paper's recipe, runs/B-so3-chart for the label-free chart
-recipe, runs/B-so3-from-SOURCE for a run started from a look-alike body's), its config.json, metrics.jsonl or learning_curve.jsonl and
-eval-test.json, data/B/meta.json and the report (Python standard library
-only), and prints one section with the dataset, the training time, the
+recipe, runs/B-so3-from-SOURCE for a run started from a look-alike body's),
+its config.json, metrics.jsonl or learning_curve.jsonl and eval-test.json,
+data/B/meta.json and the report (Python standard library only), and prints one section with the dataset, the training time, the
 evaluation and the quantisation report.
 
 Usage: scripts/models-readme.py > models/README.md
@@ -60,7 +60,7 @@ def recipe_text(cfg):
             % (os.path.relpath(source) if os.path.isabs(source) else source, cfg["schedule"], j_rate))
 
 
-def chart_training_lines(b, run, cfg, ev, checkpoint):
+def recipe_training_lines(b, run, cfg, ev, checkpoint):
     # The training up to the exported checkpoint: the epochs of metrics.jsonl
     # up to the last best one (best) or all of them (last).
     epochs = metrics(os.path.join(run, "metrics.jsonl"))
@@ -91,7 +91,7 @@ def section(b):
     meta = load(os.path.join("data", b, "meta.json"))
     ev = load(os.path.join(run, "eval-test.json"))
     if cfg.get("chart") or (cfg.get("init_from") and cfg.get("schedule")):
-        out = ["## %s\n" % b, dataset_line(b, meta, rep)] + chart_training_lines(b, run, cfg, ev, rep.get("checkpoint", "last"))
+        out = ["## %s\n" % b, dataset_line(b, meta, rep)] + recipe_training_lines(b, run, cfg, ev, rep.get("checkpoint", "last"))
         return "\n".join(out + [""] + quantisation_lines(b, rep))
     epochs = metrics(os.path.join(run, "metrics.jsonl"))
     best = [e for e in epochs if e.get("best")][-1]
