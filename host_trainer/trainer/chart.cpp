@@ -23,6 +23,7 @@
 #include <stdexcept>
 #include <string>
 #include <system_error>
+#include <vector>
 #include <unistd.h>
 
 #include "alignment.h"
@@ -191,7 +192,50 @@ Tensor chroma_features(const Tensor& x) {
   return torch::where(peak > 0.04, x / peak.clamp_min(1e-6), torch::zeros_like(x));
 }
 
-Tensor image_features(const Tensor& images_u8, const std::string& kind) {
+void gaussian_blur_hwc(Tensor& x, double sigma_px) {
+  if (!(sigma_px > 0.0)) return;
+  if (x.scalar_type() != torch::kFloat32 || x.dim() != 4 || !x.is_contiguous()) {
+    throw std::runtime_error("gaussian_blur_hwc: expected contiguous float32 (N, H, W, C)");
+  }
+  const int radius = static_cast<int>(std::ceil(3.0 * sigma_px));
+  std::vector<float> w(2 * radius + 1);
+  double total = 0.0;
+  for (int d = -radius; d <= radius; ++d) total += std::exp(-0.5 * d * d / (sigma_px * sigma_px));
+  for (int d = -radius; d <= radius; ++d) {
+    w[d + radius] = static_cast<float>(std::exp(-0.5 * d * d / (sigma_px * sigma_px)) / total);
+  }
+  const std::int64_t n = x.size(0), H = x.size(1), W = x.size(2), C = x.size(3);
+  float* base = x.data_ptr<float>();
+  at::parallel_for(0, n, 16, [&](std::int64_t begin, std::int64_t end) {
+    std::vector<float> tmp(static_cast<std::size_t>(H * W * C));
+    for (std::int64_t i = begin; i < end; ++i) {
+      float* img = base + i * H * W * C;
+      // Along W into tmp, then along H back into img.
+      for (std::int64_t r = 0; r < H; ++r)
+        for (std::int64_t c = 0; c < W; ++c)
+          for (std::int64_t ch = 0; ch < C; ++ch) {
+            float acc = 0.0f;
+            for (int d = -radius; d <= radius; ++d) {
+              const std::int64_t cc = c + d;
+              if (cc >= 0 && cc < W) acc += w[d + radius] * img[(r * W + cc) * C + ch];
+            }
+            tmp[(r * W + c) * C + ch] = acc;
+          }
+      for (std::int64_t r = 0; r < H; ++r)
+        for (std::int64_t c = 0; c < W; ++c)
+          for (std::int64_t ch = 0; ch < C; ++ch) {
+            float acc = 0.0f;
+            for (int d = -radius; d <= radius; ++d) {
+              const std::int64_t rr = r + d;
+              if (rr >= 0 && rr < H) acc += w[d + radius] * tmp[(rr * W + c) * C + ch];
+            }
+            img[(r * W + c) * C + ch] = acc;
+          }
+    }
+  });
+}
+
+Tensor image_features(const Tensor& images_u8, const std::string& kind, double blur_px) {
   if (kind != "chroma" && kind != "rgb") throw std::runtime_error("features must be chroma or rgb, got '" + kind + "'");
   const Tensor u8 = images_u8.to(torch::kUInt8).contiguous();
   if (u8.size(-1) != 3) throw std::runtime_error("image_features: expected (N, H, W, 3) images");
@@ -212,6 +256,10 @@ Tensor image_features(const Tensor& images_u8, const std::string& kind) {
       for (int c = 0; c < 3; ++c) dst[3 * p + c] = x[c];
     }
   });
+  if (blur_px > 0.0) {
+    Tensor hwc = out.view({n, u8.size(1), u8.size(2), 3});
+    gaussian_blur_hwc(hwc, blur_px);
+  }
   return out;
 }
 
@@ -512,6 +560,7 @@ void check_options(const ChartOptions& o) {
     throw std::runtime_error("features must be chroma or rgb, got '" + o.features + "'");
   }
   if (!(o.drop_symmetric >= 0.0)) throw std::runtime_error("drop-symmetric must be >= 0");
+  if (!(o.blur >= 0.0 && o.blur <= 5.0)) throw std::runtime_error("blur must be in [0, 5] pixels");
   if (o.eigenvectors.empty()) throw std::runtime_error("no eigenvector count given");
   for (int K : o.eigenvectors) {
     if (K < 9) throw std::runtime_error("each eigenvector count must be >= 9 (the entries of a rotation), got " + std::to_string(K));
@@ -570,9 +619,11 @@ ChartReport build_chart(const ChartOptions& o) {
                              "symmetric ones: too few for k = " + std::to_string(o.k));
   }
   const Tensor images_kept = images_all.index_select(0, kept_index);
-  const Tensor X_kept = image_features(images_kept, o.features);
+  const Tensor X_kept = image_features(images_kept, o.features, o.blur);
+  char blur_note[48] = "";
+  if (o.blur > 0.0) std::snprintf(blur_note, sizeof blur_note, ", blurred by %.2f px", o.blur);
   end_phase("features", std::to_string(report.frames_kept) + " of " + std::to_string(report.frames_sampled) +
-                            " frames kept (not nearly centrally symmetric), " + o.features + " features");
+                            " frames kept (not nearly centrally symmetric), " + o.features + " features" + blur_note);
 
   // -------------------------------------------------------------- graph
   const Neighbours nbr = nearest_neighbours(X_kept, o.k);
@@ -616,7 +667,7 @@ ChartReport build_chart(const ChartOptions& o) {
   // ------------------------------------------------ the in-plane rotation test
   const Tensor X_sq = (X * X).sum(1);
   const Tensor images_charted = images_all.index_select(0, charted_in_sampled);
-  const Tensor turned = nearest_of(image_features(rot90_images(images_charted), o.features), X, X_sq);
+  const Tensor turned = nearest_of(image_features(rot90_images(images_charted), o.features, o.blur), X, X_sq);
   end_phase("turned", "nearest charted frame to each charted image turned by 90 degrees");
 
   // ------------------------------------------------ the temporal test's triplets
@@ -677,7 +728,7 @@ ChartReport build_chart(const ChartOptions& o) {
     // Trajectories are contiguous in images.npy.
     const Tensor raw = torch::from_blob(const_cast<std::uint8_t*>(data.image(k0, 0)), {(k1 - k0) * F, H, Wd, 3},
                                         torch::kUInt8);
-    const Tensor near = nearest_of(image_features(raw, o.features), X, X_sq);
+    const Tensor near = nearest_of(image_features(raw, o.features, o.blur), X, X_sq);
     nearest.slice(0, k0, k1).copy_(near.reshape({k1 - k0, F}));
     quat.slice(0, k0, k1).copy_(q_chosen.index_select(0, near).reshape({k1 - k0, F, 4}));
   }
@@ -764,6 +815,7 @@ ChartReport build_chart(const ChartOptions& o) {
          {"frame_stride", o.frame_stride},
          {"k", o.k},
          {"features", o.features},
+         {"blur", o.blur},
          {"mutual", o.mutual},
          {"drop_symmetric", o.drop_symmetric},
          {"eigenvectors", o.eigenvectors},

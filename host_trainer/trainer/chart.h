@@ -38,6 +38,7 @@ struct ChartOptions {
   int frame_stride = 10;             // every frame_stride-th frame of each train trajectory
   int k = 10;                        // neighbours per frame
   std::string features = "chroma";   // chroma | rgb
+  double blur = 0.0;                 // Gaussian blur of the features, standard deviation in pixels (0: none)
   bool mutual = true;                // an edge only if each frame is among the other's k
   double drop_symmetric = 0.5;       // leave out frames with |x - rot180 x| / |x| below this (0: none)
   std::vector<int> eigenvectors = {9, 10, 11, 12, 14, 16};  // the K tried

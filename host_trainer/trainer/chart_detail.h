@@ -26,8 +26,14 @@ torch::Tensor angle_deg(const torch::Tensor& Ra, const torch::Tensor& Rb);
 torch::Tensor chroma_features(const torch::Tensor& x);
 
 // uint8 (N, H, W, 3) images to (N, H W 3) float32 feature rows: x / 255
-// ("rgb") or chroma_features of it ("chroma"), computed pixel by pixel.
-torch::Tensor image_features(const torch::Tensor& images_u8, const std::string& kind);
+// ("rgb") or chroma_features of it ("chroma"), computed pixel by pixel, then,
+// where blur_px > 0, each channel blurred by a normalised Gaussian of that
+// standard deviation in pixels (radius ceil(3 sigma), zero outside the
+// image; the same order of sums on every thread count).
+torch::Tensor image_features(const torch::Tensor& images_u8, const std::string& kind, double blur_px = 0.0);
+
+// The Gaussian blur of image_features, in place on float32 (N, H, W, C).
+void gaussian_blur_hwc(torch::Tensor& x, double sigma_px);
 
 // |x - rot180 x| / |x| per image, rot180 flipping both H and W: 0 for a
 // centrally symmetric image. (N, H, W, 3) -> (N) float32.

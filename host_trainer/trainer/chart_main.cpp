@@ -31,6 +31,8 @@ int main(int argc, char** argv) {
   app.add_option("--k", o.k, "neighbours per frame")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--features", o.features, "chroma (each lit pixel over its brightest channel) | rgb")
       ->check(CLI::IsMember({"chroma", "rgb"}))->capture_default_str();
+  app.add_option("--blur", o.blur, "Gaussian blur of the features, standard deviation in pixels (0: none)")
+      ->check(CLI::Range(0.0, 5.0))->capture_default_str();
   app.add_flag("--no-mutual", no_mutual, "keep an edge if either frame is among the other's k (default: both)");
   app.add_option("--drop-symmetric", o.drop_symmetric, "leave out frames with |x - rot180 x| / |x| below T (0: none)")
       ->check(CLI::NonNegativeNumber)->capture_default_str();

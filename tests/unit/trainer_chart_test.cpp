@@ -173,6 +173,33 @@ TEST_F(Chart, CentralAsymmetryAndChroma) {
   EXPECT_LT(max_abs(ch::image_features(many, "rgb") - many.to(torch::kFloat32).reshape({5, -1}) / 255.0), 1e-7);
 }
 
+TEST_F(Chart, BlurredFeatures) {
+  // One lit pixel inside a 9 x 9 image: the blur keeps its mass, spreads it
+  // the same way along both axes, and falls off with distance.
+  Tensor u8 = torch::zeros({1, 9, 9, 3}, torch::kUInt8);
+  u8[0][4][4][1] = 255;
+  const Tensor plain = ch::image_features(u8, "rgb", 0.0);
+  EXPECT_LT(max_abs(plain - ch::image_features(u8, "rgb")), 1e-12);  // 0: no blur
+  const Tensor b = ch::image_features(u8, "rgb", 1.0).reshape({9, 9, 3});
+  EXPECT_NEAR(b.sum().item<float>(), 1.0f, 1e-5f);
+  EXPECT_NEAR(b.select(2, 1).sum().item<float>(), 1.0f, 1e-5f);      // the green channel only
+  EXPECT_EQ(max_abs(b.select(2, 0)), 0.0);
+  const float centre = b[4][4][1].item<float>(), side = b[4][5][1].item<float>(), corner = b[5][5][1].item<float>();
+  EXPECT_NEAR(centre, 0.39905f * 0.39905f, 1e-5f);                     // the centre tap of 7, normalised, squared
+  EXPECT_FLOAT_EQ(side, b[5][4][1].item<float>());
+  EXPECT_FLOAT_EQ(side, b[3][4][1].item<float>());
+  EXPECT_GT(centre, side);
+  EXPECT_GT(side, corner);
+  EXPECT_GT(corner, 0.0f);
+  // The Gaussian is isotropic, so blurring commutes with the in-plane turn
+  // that the rotation test applies.
+  const Tensor many = torch::randint(0, 256, {3, 8, 8, 3}, torch::kUInt8);
+  const Tensor turned_then_blurred = ch::image_features(ch::rot90_images(many), "chroma", 1.5);
+  const Tensor blurred_then_turned =
+      ch::rot90_images(ch::image_features(many, "chroma", 1.5).reshape({3, 8, 8, 3})).reshape({3, -1});
+  EXPECT_LT(max_abs(turned_then_blurred - blurred_then_turned), 1e-6);
+}
+
 TEST_F(Chart, Rot90MatchesNumpy) {
   // numpy.rot90(x, 1, axes=(1, 2)): out[r][c] = x[c][W-1-r], shape (N, W, H, C).
   const std::int64_t H = 3, W = 4;
@@ -472,6 +499,9 @@ TEST(ChartPipeline, ChartsARenderedDataset) {
   EXPECT_EQ(std::memcmp(q2.data(), q.data(), q.data_bytes()), 0);
   // Bad options are clear errors.
   o.features = "hsv";
+  EXPECT_THROW(rbd::trainer::build_chart(o), std::runtime_error);
+  o.features = "rgb";
+  o.blur = -1.0;
   EXPECT_THROW(rbd::trainer::build_chart(o), std::runtime_error);
   fs::remove_all(dir);
 }
