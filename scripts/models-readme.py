@@ -170,15 +170,17 @@ def main():
 HEADER = """# Shipped models
 
 Twelve models, a float32 and an int8 file for each of the six bodies.
-**The four boxes'** were trained without labels (`./rbd reproduce --body
-NAME`, sections below): the prism, the cube and the non-uniform cube by the
-chart recipe, the non-uniform prism from the prism's run (the two look
-alike). Their encoders find the attitude to a median of 6.7°, 6.6°, 5.6°
-and 6.3° on the test split, and their J is within 0.6 %, 0.2 %, 1.6 % and
-0.4 % of the truth; docs/RESULTS.md ("The learned models") scores them in
-the flight runtime. **The satellites'** were trained by the paper's recipe
-on the CPU with a small budget (one epoch): they have learned colour,
-position and coarse motion, not the attitude, and predict blurred images.
+**Five bodies'** were trained without labels (`./rbd reproduce --body
+NAME`, sections below): the prism, the cube, the non-uniform cube and
+CloudSat by the chart recipe, the non-uniform prism from the prism's run
+(the two look alike). Their encoders find the attitude to a median of
+6.7°, 6.6°, 5.6°, 6.3° and 4.0° on the test split, and their J is within
+0.6 %, 0.2 %, 1.6 %, 0.4 % and 1.1 % of the truth; docs/RESULTS.md ("The
+learned models") scores them in the flight runtime. **CALIPSO's** was
+trained by the paper's recipe on the CPU with a small budget (one epoch):
+it has learned colour, position and coarse motion, not the attitude, and
+predicts blurred images (the chart recipe does not learn it yet:
+docs/experiments.md, E74a).
 docs/RESULTS.md compares them with the baselines.
 Written by `scripts/models-readme.py` from the runs and the reports.
 
@@ -199,12 +201,14 @@ exported with `--out models/NAME`. The paper-recipe models were
 trained with 1 thread, two runs at a time. The four boxes' models are the
 label-free recipes' instead, each made by one command too, as one run on its
 own (the prism before J had a learning rate of its own, hence
-`--lr-inertia 0`):
+`--lr-inertia 0`; CloudSat beside one-thread experiments for its first 40
+minutes):
 
 ```
 ./rbd reproduce --body prism --so3-only --lr-inertia 0   # the chart recipe: runs/prism-chart, runs/prism-so3-chart
 ./rbd reproduce --body cube --so3-only                   # the chart recipe with J's own rate 1e-3: runs/cube-chart, runs/cube-so3-chart
 ./rbd reproduce --body cube-nonuniform --so3-only        # the same: runs/cube-nonuniform-chart, runs/cube-nonuniform-so3-chart
+./rbd reproduce --body cloudsat --so3-only               # the same, its chart on chroma blurred by 2 px: runs/cloudsat-chart, runs/cloudsat-so3-chart
 cp out/reproduce/NAME-chart.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to NAME.*
 ./rbd reproduce --body prism-nonuniform --so3-only       # from runs/prism-so3-chart: runs/prism-nonuniform-so3-from-prism
 cp out/reproduce/prism-nonuniform-from-prism.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to prism-nonuniform.*
@@ -212,9 +216,9 @@ cp out/reproduce/prism-nonuniform-from-prism.{f32.rbdm,int8.rbdm,report.json} mo
 The recipe exports `checkpoint_best.pt` and `checkpoint_last.pt` and keeps
 the one whose int8 file predicts the validation split's images better from
 20 fitted frames (docs/training.md); the report's `checkpoint` says which.
-Calibration of the satellites: min/max of every tensor
-over 512 training frames, each range widened to include 0; of the four
-boxes: the least expected quantisation error after each tensor's
+Calibration of CALIPSO: min/max of every tensor
+over 512 training frames, each range widened to include 0; of the five
+learned models: the least expected quantisation error after each tensor's
 activation (`mse`, now `rbd-export`'s default; docs/model-format.md).
 The runtime's MSE differs slightly from `rbd-eval`'s: 50 trajectories, not
 200, and the runtime decodes to bytes before scoring.
