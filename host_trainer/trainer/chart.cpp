@@ -192,6 +192,29 @@ Tensor chroma_features(const Tensor& x) {
   return torch::where(peak > 0.04, x / peak.clamp_min(1e-6), torch::zeros_like(x));
 }
 
+namespace {
+
+// One pass of the separable blur over an (H, W, C) image: along W, or along
+// H, from src into dst, zero outside the image.
+void blur_pass(const float* src, float* dst, const std::vector<float>& w, std::int64_t H, std::int64_t W,
+               std::int64_t C, bool along_width) {
+  const int radius = static_cast<int>(w.size() / 2);
+  const std::int64_t length = along_width ? W : H;
+  for (std::int64_t r = 0; r < H; ++r)
+    for (std::int64_t c = 0; c < W; ++c)
+      for (std::int64_t ch = 0; ch < C; ++ch) {
+        float acc = 0.0f;
+        for (int d = -radius; d <= radius; ++d) {
+          const std::int64_t at = (along_width ? c : r) + d;
+          if (at < 0 || at >= length) continue;
+          acc += w[d + radius] * src[((along_width ? r : at) * W + (along_width ? at : c)) * C + ch];
+        }
+        dst[(r * W + c) * C + ch] = acc;
+      }
+}
+
+}  // namespace
+
 void gaussian_blur_hwc(Tensor& x, double sigma_px) {
   if (!(sigma_px > 0.0)) return;
   if (x.scalar_type() != torch::kFloat32 || x.dim() != 4 || !x.is_contiguous()) {
@@ -210,27 +233,8 @@ void gaussian_blur_hwc(Tensor& x, double sigma_px) {
     std::vector<float> tmp(static_cast<std::size_t>(H * W * C));
     for (std::int64_t i = begin; i < end; ++i) {
       float* img = base + i * H * W * C;
-      // Along W into tmp, then along H back into img.
-      for (std::int64_t r = 0; r < H; ++r)
-        for (std::int64_t c = 0; c < W; ++c)
-          for (std::int64_t ch = 0; ch < C; ++ch) {
-            float acc = 0.0f;
-            for (int d = -radius; d <= radius; ++d) {
-              const std::int64_t cc = c + d;
-              if (cc >= 0 && cc < W) acc += w[d + radius] * img[(r * W + cc) * C + ch];
-            }
-            tmp[(r * W + c) * C + ch] = acc;
-          }
-      for (std::int64_t r = 0; r < H; ++r)
-        for (std::int64_t c = 0; c < W; ++c)
-          for (std::int64_t ch = 0; ch < C; ++ch) {
-            float acc = 0.0f;
-            for (int d = -radius; d <= radius; ++d) {
-              const std::int64_t rr = r + d;
-              if (rr >= 0 && rr < H) acc += w[d + radius] * tmp[(rr * W + c) * C + ch];
-            }
-            img[(r * W + c) * C + ch] = acc;
-          }
+      blur_pass(img, tmp.data(), w, H, W, C, /*along_width=*/true);
+      blur_pass(tmp.data(), img, w, H, W, C, /*along_width=*/false);
     }
   });
 }
