@@ -30,6 +30,14 @@ BatchNorm batchnorm(const Params& p, const std::string& prefix) {
   return bn;
 }
 
+void check_size(const FloatLayer& l, const std::string& prefix, std::size_t weights, std::size_t bias) {
+  if (l.weights.size() != weights || l.bias.size() != bias) {
+    throw std::runtime_error(prefix + ": " + std::to_string(l.weights.size()) + " weights and " +
+                             std::to_string(l.bias.size()) + " biases, expected " + std::to_string(weights) + " and " +
+                             std::to_string(bias));
+  }
+}
+
 FloatLayer conv(const Params& p, const std::string& prefix, std::uint32_t in, std::uint32_t out, std::uint32_t pad) {
   FloatLayer l;
   l.type = LayerType::kConv2d;
@@ -40,6 +48,7 @@ FloatLayer conv(const Params& p, const std::string& prefix, std::uint32_t in, st
   l.padding = pad;
   l.weights = values(p, prefix + ".weight");
   l.bias = values(p, prefix + ".bias");
+  check_size(l, prefix, static_cast<std::size_t>(out) * in * 9, out);
   return l;
 }
 
@@ -51,6 +60,7 @@ FloatLayer dense(const Params& p, const std::string& prefix, std::uint32_t in, s
   l.out_features = out;
   l.weights = values(p, prefix + ".weight");
   l.bias = values(p, prefix + ".bias");
+  check_size(l, prefix, static_cast<std::size_t>(out) * in, out);
   return l;
 }
 
@@ -67,19 +77,32 @@ FloatLayer op(LayerType type, const std::string& name) {
 // The trainer's networks (host_trainer/trainer/models.cpp) as runtime
 // layers, with each BatchNorm folded into the next linear layer where that
 // is exact and kept as a channel affine where it is not.
+// The number of rows (output channels or features) of a layer's weight.
+std::uint32_t rows(const Params& p, const std::string& prefix) {
+  const auto it = p.find(prefix + ".weight");
+  if (it == p.end()) {
+    throw std::runtime_error("checkpoint has no tensor '" + prefix + ".weight' (not an so3 run of this trainer version?)");
+  }
+  return static_cast<std::uint32_t>(it->second.size(0));
+}
+
 FloatNetwork encoder_network(const Params& p) {
-  FloatLayer conv3 = conv(p, "encoder.conv3", 16, 32, 0);
+  // The widths are the checkpoint's (rbd-train --encoder-width); the spatial
+  // shapes are fixed: 28 -> 26 -> 24 -> pool 12 -> 10 -> 8 -> pool 4.
+  const std::uint32_t c1 = rows(p, "encoder.conv1"), c2 = rows(p, "encoder.conv3");
+  const std::uint32_t hidden = rows(p, "encoder.dense1");
+  FloatLayer conv3 = conv(p, "encoder.conv3", c1, c2, 0);
   fold_batchnorm_into_next(batchnorm(p, "encoder.bn1"), 144, &conv3);  // after pool, unpadded conv
-  FloatLayer dense1 = dense(p, "encoder.dense1", 512, 120);
-  fold_batchnorm_into_next(batchnorm(p, "encoder.bn2"), 16, &dense1);  // 32 x 4 x 4 flattened
-  FloatLayer dense2 = dense(p, "encoder.dense2", 120, 84);
+  FloatLayer dense1 = dense(p, "encoder.dense1", c2 * 16, hidden);
+  fold_batchnorm_into_next(batchnorm(p, "encoder.bn2"), 16, &dense1);  // c2 x 4 x 4 flattened
+  FloatLayer dense2 = dense(p, "encoder.dense2", hidden, 84);
   fold_batchnorm_into_next(batchnorm(p, "encoder.bn3"), 1, &dense2);
   FloatNetwork n;
   n.input = {3, 28, 28};
-  n.layers = {conv(p, "encoder.conv1", 3, 16, 0), op(LayerType::kActivation, "elu1"),
-              conv(p, "encoder.conv2", 16, 16, 0), op(LayerType::kActivation, "elu2"),
+  n.layers = {conv(p, "encoder.conv1", 3, c1, 0), op(LayerType::kActivation, "elu1"),
+              conv(p, "encoder.conv2", c1, c1, 0), op(LayerType::kActivation, "elu2"),
               op(LayerType::kMaxPool2d, "pool1"),   conv3,
-              op(LayerType::kActivation, "elu3"),   conv(p, "encoder.conv4", 32, 32, 0),
+              op(LayerType::kActivation, "elu3"),   conv(p, "encoder.conv4", c2, c2, 0),
               op(LayerType::kActivation, "elu4"),   op(LayerType::kMaxPool2d, "pool2"),
               dense1,                               op(LayerType::kActivation, "elu5"),
               dense2,                               op(LayerType::kActivation, "elu6"),

@@ -35,17 +35,19 @@ std::string model_kind_name(ModelKind kind) {
 
 // ---------------------------------------------------------------- encoder
 
-EncoderImpl::EncoderImpl() {
+EncoderImpl::EncoderImpl(std::int64_t width) {
   using torch::nn::Conv2dOptions;
-  conv1_ = register_module("conv1", torch::nn::Conv2d(Conv2dOptions(3, 16, 3)));
-  conv2_ = register_module("conv2", torch::nn::Conv2d(Conv2dOptions(16, 16, 3)));
-  bn1_ = register_module("bn1", torch::nn::BatchNorm2d(16));
-  conv3_ = register_module("conv3", torch::nn::Conv2d(Conv2dOptions(16, 32, 3)));
-  conv4_ = register_module("conv4", torch::nn::Conv2d(Conv2dOptions(32, 32, 3)));
-  bn2_ = register_module("bn2", torch::nn::BatchNorm2d(32));
-  dense1_ = register_module("dense1", torch::nn::Linear(512, 120));
-  bn3_ = register_module("bn3", torch::nn::BatchNorm1d(120));
-  dense2_ = register_module("dense2", torch::nn::Linear(120, 84));
+  TORCH_CHECK(width >= 1 && width <= 4, "encoder: width must be 1..4, got ", width);
+  const std::int64_t c1 = 16 * width, c2 = 32 * width, hidden = 120 * width;
+  conv1_ = register_module("conv1", torch::nn::Conv2d(Conv2dOptions(3, c1, 3)));
+  conv2_ = register_module("conv2", torch::nn::Conv2d(Conv2dOptions(c1, c1, 3)));
+  bn1_ = register_module("bn1", torch::nn::BatchNorm2d(c1));
+  conv3_ = register_module("conv3", torch::nn::Conv2d(Conv2dOptions(c1, c2, 3)));
+  conv4_ = register_module("conv4", torch::nn::Conv2d(Conv2dOptions(c2, c2, 3)));
+  bn2_ = register_module("bn2", torch::nn::BatchNorm2d(c2));
+  dense1_ = register_module("dense1", torch::nn::Linear(c2 * 16, hidden));
+  bn3_ = register_module("bn3", torch::nn::BatchNorm1d(hidden));
+  dense2_ = register_module("dense2", torch::nn::Linear(hidden, 84));
   dense3_ = register_module("dense3", torch::nn::Linear(84, 6));
 }
 
@@ -55,6 +57,7 @@ Tensor EncoderImpl::forward(const Tensor& images) {
   // Channels-last (NHWC) storage lets oneDNN run the convolutions and their
   // backward passes without reorders (docs/performance.md); the memory
   // format changes strides only, never values or shapes.
+  // Shapes for width 1; the channels scale with the width.
   Tensor x = F::elu(conv1_(images.contiguous(torch::MemoryFormat::ChannelsLast)));  // 16 x 26 x 26
   x = F::max_pool2d(F::elu(conv2_(x)), F::MaxPool2dFuncOptions(2));  // 16 x 12 x 12
   x = bn1_(x);
@@ -128,11 +131,11 @@ void SequenceModel::fix_inertia(const torch::Tensor&) {
   throw std::runtime_error(model_kind_name(kind_) + " has no learned J to fix (so3 only)");
 }
 
-SequenceModel::SequenceModel(ModelKind kind, double dt, std::int64_t substeps)
+SequenceModel::SequenceModel(ModelKind kind, double dt, std::int64_t substeps, std::int64_t encoder_width)
     : kind_(kind), dt_(dt), substeps_(substeps) {
   TORCH_CHECK(dt > 0.0, "model: dt must be > 0");
   TORCH_CHECK(substeps >= 1, "model: substeps must be >= 1");
-  encoder_ = register_module("encoder", Encoder());
+  encoder_ = register_module("encoder", Encoder(encoder_width));
   decoder_ = register_module("decoder", Decoder());
 }
 
@@ -149,7 +152,8 @@ namespace {
 
 class So3Model : public SequenceModel {
  public:
-  So3Model(double dt, std::int64_t substeps) : SequenceModel(ModelKind::kSo3, dt, substeps) {
+  So3Model(double dt, std::int64_t substeps, std::int64_t encoder_width)
+      : SequenceModel(ModelKind::kSo3, dt, substeps, encoder_width) {
     inertia_ = register_module("inertia", Inertia());
   }
 
@@ -176,7 +180,8 @@ class So3Model : public SequenceModel {
 // starts at zero (deterministic evaluation).
 class LstmModel : public SequenceModel {
  public:
-  LstmModel(double dt, std::int64_t substeps) : SequenceModel(ModelKind::kLstm, dt, substeps) {
+  LstmModel(double dt, std::int64_t substeps, std::int64_t encoder_width)
+      : SequenceModel(ModelKind::kLstm, dt, substeps, encoder_width) {
     lstm_ = register_module("lstm", torch::nn::LSTM(torch::nn::LSTMOptions(6, 50).num_layers(3)));
     head_ = register_module("head", torch::nn::Linear(50, 6));
   }
@@ -211,7 +216,8 @@ class LstmModel : public SequenceModel {
 // Frames decode from z re-projected to S^2 x S^2.
 class NodeModel : public SequenceModel {
  public:
-  NodeModel(double dt, std::int64_t substeps) : SequenceModel(ModelKind::kNode, dt, substeps) {
+  NodeModel(double dt, std::int64_t substeps, std::int64_t encoder_width)
+      : SequenceModel(ModelKind::kNode, dt, substeps, encoder_width) {
     fc1_ = register_module("fc1", torch::nn::Linear(12, 50));
     fc2_ = register_module("fc2", torch::nn::Linear(50, 50));
     fc3_ = register_module("fc3", torch::nn::Linear(50, 12));
@@ -244,11 +250,12 @@ class NodeModel : public SequenceModel {
 
 }  // namespace
 
-std::shared_ptr<SequenceModel> make_model(ModelKind kind, double dt, std::int64_t substeps) {
+std::shared_ptr<SequenceModel> make_model(ModelKind kind, double dt, std::int64_t substeps,
+                                          std::int64_t encoder_width) {
   switch (kind) {
-    case ModelKind::kSo3: return std::make_shared<So3Model>(dt, substeps);
-    case ModelKind::kLstm: return std::make_shared<LstmModel>(dt, substeps);
-    case ModelKind::kNode: return std::make_shared<NodeModel>(dt, substeps);
+    case ModelKind::kSo3: return std::make_shared<So3Model>(dt, substeps, encoder_width);
+    case ModelKind::kLstm: return std::make_shared<LstmModel>(dt, substeps, encoder_width);
+    case ModelKind::kNode: return std::make_shared<NodeModel>(dt, substeps, encoder_width);
     case ModelKind::kHgn: throw std::runtime_error("make_model: hgn has no SO(3) latent; it is an HgnModel (hgn.h)");
   }
   throw std::runtime_error("make_model: bad kind");

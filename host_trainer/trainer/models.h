@@ -27,9 +27,11 @@ ModelKind parse_model_kind(const std::string& name);  // "so3" | "lstm" | "node"
 std::string model_kind_name(ModelKind kind);
 
 // 28x28 RGB in [0,1] (N, 3, 28, 28) -> z in R^6 (N, 6). REFERENCE-NOTES "Network".
+// `width` multiplies the channels of the four convolutions (16, 16, 32, 32)
+// and the first dense layer's outputs (120); width 1 is the paper's network.
 class EncoderImpl : public torch::nn::Module {
  public:
-  EncoderImpl();
+  explicit EncoderImpl(std::int64_t width = 1);
   torch::Tensor forward(const torch::Tensor& images);
 
  private:
@@ -83,7 +85,8 @@ struct LatentRollout {
 
 class SequenceModel : public torch::nn::Module {
  public:
-  SequenceModel(ModelKind kind, double dt, std::int64_t substeps);
+  // encoder_width: EncoderImpl's width (1: the paper's encoder).
+  SequenceModel(ModelKind kind, double dt, std::int64_t substeps, std::int64_t encoder_width = 1);
   ModelKind kind() const { return kind_; }
   double dt() const { return dt_; }
   std::int64_t substeps() const { return substeps_; }
@@ -116,7 +119,8 @@ class SequenceModel : public torch::nn::Module {
 };
 
 // so3, lstm or node; hgn is not a SequenceModel (hgn.h) and is refused.
-std::shared_ptr<SequenceModel> make_model(ModelKind kind, double dt, std::int64_t substeps);
+std::shared_ptr<SequenceModel> make_model(ModelKind kind, double dt, std::int64_t substeps,
+                                          std::int64_t encoder_width = 1);
 
 struct LossWeights {
   double ae = 1.0;

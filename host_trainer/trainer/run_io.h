@@ -22,6 +22,7 @@ struct RunConfig {
   ModelKind model = ModelKind::kSo3;
   double dt = 0.0;
   std::int64_t substeps = 1;
+  std::int64_t encoder_width = 1;  // absent in runs written before the option: 1
   std::int64_t seq_len = 10;
   std::string data_dir;
 };

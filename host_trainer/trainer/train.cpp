@@ -54,6 +54,7 @@ RunConfig read_run_config(const std::string& run_dir) {
     c.model = parse_model_kind(c.json.at("model").get<std::string>());
     c.dt = c.json.at("dataset").at("dt").get<double>();
     c.substeps = c.json.at("substeps").get<std::int64_t>();
+    c.encoder_width = c.json.value("encoder_width", std::int64_t{1});
     c.seq_len = c.json.at("seq_len").get<std::int64_t>();
     c.data_dir = c.json.at("data").get<std::string>();
   } catch (const std::exception& e) {
@@ -81,7 +82,7 @@ std::shared_ptr<SequenceModel> load_model(const RunConfig& config, const std::st
   if (config.model == ModelKind::kHgn) {
     throw std::runtime_error(checkpoint_path + ": an hgn run has no SO(3) encoder/decoder (load it as an HgnModel)");
   }
-  auto model = make_model(config.model, config.dt, config.substeps);
+  auto model = make_model(config.model, config.dt, config.substeps, config.encoder_width);
   load_weights(*model, checkpoint_path, device);
   return model;
 }
@@ -177,11 +178,12 @@ struct Trainee {
   std::shared_ptr<HgnModel> hgn;
   Diagnostic diagnostic = Diagnostic::kNone;
 
-  Trainee(ModelKind kind, double dt, std::int64_t substeps, Diagnostic d) : diagnostic(d) {
+  Trainee(ModelKind kind, double dt, std::int64_t substeps, std::int64_t encoder_width, Diagnostic d)
+      : diagnostic(d) {
     if (kind == ModelKind::kHgn) {
       hgn = std::make_shared<HgnModel>(dt, substeps);
     } else {
-      sequence = make_model(kind, dt, substeps);
+      sequence = make_model(kind, dt, substeps, encoder_width);
     }
   }
   torch::nn::Module& module() { return hgn ? static_cast<torch::nn::Module&>(*hgn) : *sequence; }
@@ -379,6 +381,7 @@ json make_config_json(const TrainOptions& o, const Dataset& data, const json& lo
           {"grad_clip", o.grad_clip},
           {"seed", o.seed},
           {"substeps", o.substeps},
+          {"encoder_width", o.encoder_width},
           {"loss_preset", preset},
           {"loss_weights", loss_weights},
           {"schedule", o.schedule},
@@ -397,12 +400,13 @@ json make_config_json(const TrainOptions& o, const Dataset& data, const json& lo
 // Runs written before a key existed get its neutral value.
 const char* const kFixedKeys[] = {"dataset", "model",  "seq_len",      "batch",      "world_size", "micro_batches",
                                   "lr",      "weight_decay", "grad_clip", "seed",    "substeps",   "loss_weights",
-                                  "schedule", "lr_inertia",  "diagnostic", "init_from", "chart"};
+                                  "schedule", "lr_inertia",  "diagnostic", "init_from", "chart", "encoder_width"};
 json fixed_value(const json& config, const char* key) {
   if (!config.contains(key)) {
     if (std::strcmp(key, "world_size") == 0 || std::strcmp(key, "micro_batches") == 0) return 1;
     if (std::strcmp(key, "schedule") == 0 || std::strcmp(key, "diagnostic") == 0) return "";
     if (std::strcmp(key, "lr_inertia") == 0) return 0.0;
+    if (std::strcmp(key, "encoder_width") == 0) return 1;
   }
   return config.value(key, json());
 }
@@ -600,6 +604,8 @@ TrainSummary run_training(const TrainOptions& o) {
   if (o.seq_len < 3) throw std::runtime_error("--seq-len must be >= 3 (two given frames and one to predict)");
   if (!(o.lr > 0.0)) throw std::runtime_error("--lr must be > 0");
   if (o.substeps < 1) throw std::runtime_error("--substeps must be >= 1");
+  if (o.encoder_width < 1 || o.encoder_width > 4) throw std::runtime_error("--encoder-width must be 1..4");
+  if (o.encoder_width != 1 && o.model != "so3") throw std::runtime_error("--encoder-width is for --model so3");
   if (o.max_minutes < 0.0) throw std::runtime_error("--max-minutes must be >= 0");
   if (!(o.checkpoint_minutes >= 0.0)) throw std::runtime_error("--checkpoint-minutes must be >= 0");
   if (o.max_bad_batches < 1) throw std::runtime_error("--max-bad-batches must be >= 1");
@@ -729,7 +735,7 @@ TrainSummary run_training(const TrainOptions& o) {
 
   // Model and optimiser; the initial weights depend on the seed alone.
   torch::manual_seed(o.seed);
-  Trainee trainee(kind, meta.dt, o.substeps, diagnostic);
+  Trainee trainee(kind, meta.dt, o.substeps, o.encoder_width, diagnostic);
   const auto fix_true_inertia = [&] {
     if (diagnostic != Diagnostic::kTrueInertia) return;
     trainee.sequence->fix_inertia(torch::tensor(std::vector<double>(meta.J.begin(), meta.J.end())).view({3, 3}));

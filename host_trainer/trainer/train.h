@@ -61,6 +61,7 @@ struct TrainOptions {
   std::int64_t curve_trajectories = 32;
   std::int64_t curve_horizon = 30;
   std::int64_t substeps = 1;        // integration steps per dt (so3, node: RK4; hgn: leapfrog)
+  std::int64_t encoder_width = 1;   // EncoderImpl's width (models.h): 1 is the paper's encoder
   // checkpoint_last.pt is also written inside an epoch once this many minutes
   // have passed since the last write (0: after every batch), so that a killed
   // process loses at most this much work.

@@ -84,6 +84,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--substeps", o.substeps, "integration steps per frame interval dt (so3, node: RK4; hgn: leapfrog)")
       ->capture_default_str();
+  app.add_option("--encoder-width", o.encoder_width,
+                 "multiplies the encoder's convolution channels and first dense layer (1: the paper's encoder)")
+      ->capture_default_str();
   app.add_option("--checkpoint-minutes", o.checkpoint_minutes,
                  "also write checkpoint_last.pt inside an epoch every this many minutes (0: every batch)")
       ->capture_default_str();

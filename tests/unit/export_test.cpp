@@ -20,10 +20,10 @@
 
 namespace {
 
-TEST(Export, RuntimeFloatModelMatchesLibTorchOnRenderedFrames) {
+void expect_runtime_matches_libtorch(std::int64_t encoder_width) {
   torch::manual_seed(7);
   torch::set_num_threads(1);
-  auto model = rbd::trainer::make_model(rbd::trainer::ModelKind::kSo3, 1e-3, 1);
+  auto model = rbd::trainer::make_model(rbd::trainer::ModelKind::kSo3, 1e-3, 1, encoder_width);
   rbd::datagen::DatasetConfig cfg;
   cfg.body = "prism";
   cfg.n = 6;
@@ -96,6 +96,21 @@ TEST(Export, RuntimeFloatModelMatchesLibTorchOnRenderedFrames) {
   EXPECT_LT(max_R, 1e-5);
   EXPECT_LT(max_img, 1e-5);
   EXPECT_LT(max_J, 1e-7);
+}
+
+TEST(Export, RuntimeFloatModelMatchesLibTorchOnRenderedFrames) { expect_runtime_matches_libtorch(1); }
+
+// rbd-train --encoder-width 2: the exporter takes the widths from the
+// checkpoint's tensors, and the runtime runs the wider encoder unchanged.
+TEST(Export, WiderEncoderMatchesLibTorchOnRenderedFrames) {
+  auto model = rbd::trainer::make_model(rbd::trainer::ModelKind::kSo3, 1e-3, 1, 2);
+  std::int64_t encoder_parameters = 0;
+  for (const auto& kv : model->named_parameters()) {
+    if (kv.key().rfind("encoder.", 0) == 0) encoder_parameters += kv.value().numel();
+  }
+  EXPECT_EQ(encoder_parameters, 3 * 32 * 9 + 32 + 32 * 32 * 9 + 32 + 64 + 32 * 64 * 9 + 64 + 64 * 64 * 9 + 64 + 128 +
+                                    1024 * 240 + 240 + 480 + 240 * 84 + 84 + 84 * 6 + 6);
+  expect_runtime_matches_libtorch(2);
 }
 
 }  // namespace
