@@ -146,6 +146,8 @@ if(RBD_BUILD_HOST_TOOLS)
   target_link_libraries(model_test PRIVATE rbd::exporter_core)
   rbd_host_test(calibration_test)
   target_link_libraries(calibration_test PRIVATE rbd::exporter_core)
+  rbd_host_test(relabel_test)
+  target_link_libraries(relabel_test PRIVATE rbd::relabel)
 
   find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
   add_executable(make_test_models model/make_test_models.cpp)
