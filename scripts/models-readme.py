@@ -47,17 +47,49 @@ def moments_text(ev):
         100 * pm["max_rel_error"])
 
 
+def relabel_report(cfg):
+    """rbd-relabel's chart.json beside the run's chart, or None for rbd-chart's."""
+    if not cfg.get("chart"):
+        return None
+    path = os.path.join(os.path.dirname(cfg["chart"]["path"]), "chart.json")
+    if not os.path.exists(path):
+        return None
+    report = load(path)
+    return report if report.get("format") == "rbd-relabel" else None
+
+
+def relpath(path):
+    return os.path.relpath(path) if os.path.isabs(path) else path
+
+
 def recipe_text(cfg):
     lr_inertia = cfg.get("lr_inertia", 0.0)
     j_rate = ("J at its own learning rate %g (`--lr-inertia`)" % lr_inertia if lr_inertia > 0
               else "J at the stages' learning rate (`--lr-inertia 0`)")
+    relabel = relabel_report(cfg)
+    if relabel:
+        kept = os.path.join(os.path.dirname(cfg["chart"]["path"]), "model.f32.rbdm")  # the recipe's copy
+        model = kept if os.path.exists(kept) else relabel["model"]
+        return ("the relabel round: `rbd-relabel` of the first round's `%s` (trajectories fitted through its "
+                "encodings, windows of %d frames), a new encoder and decoder trained against that chart in `%s`, "
+                "then this run from it with the schedule `%s`, %s"
+                % (relpath(model), relabel["options"]["window"], relpath(cfg["init_from"]["run"]),
+                   cfg["schedule"], j_rate))
     if cfg.get("chart"):
         return ("the label-free chart recipe (`rbd-chart`, then `rbd-train --chart` with the schedule `%s`, %s)"
                 % (cfg["schedule"], j_rate))
-    source = cfg["init_from"]["run"]
     return ("from the label-free run `%s` of a body that looks the same (`rbd-train --init-from`, its networks "
             "and J; its own training is not counted here), the schedule `%s`, %s"
-            % (os.path.relpath(source) if os.path.isabs(source) else source, cfg["schedule"], j_rate))
+            % (relpath(cfg["init_from"]["run"]), cfg["schedule"], j_rate))
+
+
+def pixel_text(ev):
+    mse = ev["pixel_mse_x1e3"]
+    if mse["mean"] is None:
+        # rbd-eval's LibTorch rollout has no rate bound: a pair of frames the
+        # encoder flipped gives a rate that overflows (the runtime refuses it).
+        return "not finite (a two-frame rollout diverged; rbd-score, which refuses such pairs, scores the rest)"
+    return "**%.2f ± %.2f**" % (mse["mean"], mse["std"])
 
 
 def recipe_training_lines(b, run, cfg, ev, checkpoint):
@@ -71,16 +103,22 @@ def recipe_training_lines(b, run, cfg, ev, checkpoint):
     windows = sum(e["windows_per_s"] * e["train_seconds"] for e in epochs)
     threads = sorted({e["threads"] for e in epochs})
     enc = ev["latent_attitude_error_deg"]["encoder"]
-    return [
+    before = []
+    if relabel_report(cfg):
+        first = metrics(os.path.join(cfg["init_from"]["run"], "metrics.jsonl"))
+        before = ["- The relabel round's encoder run: %d epochs, %s windows, %.1f minutes of training before this run."
+                  % (first[-1]["epoch"], format(int(round(sum(e["windows_per_s"] * e["train_seconds"] for e in first))), ","),
+                     sum(e["train_seconds"] for e in first) / 60.0)]
+    return before + [
         "- Training: %s; the exported `checkpoint_%s.pt` is epoch %d, after %s windows and %.1f minutes of "
         "training, %s thread(s), batch %d, seed %d, on %s."
         % (recipe_text(cfg), checkpoint, epochs[-1]["epoch"], format(int(round(windows)), ","),
            train_s / 60.0, "/".join(str(t) for t in threads), cfg["batch"], cfg["seed"], MACHINE),
         "- Evaluation (`rbd-eval --checkpoint %s`, LibTorch, %d test trajectories, from frames 0 and 1): "
-        "pixel MSE ×1e3 **%.2f ± %.2f** (autoencoder floor %.2f); latent attitude error after alignment, "
+        "pixel MSE ×1e3 %s (autoencoder floor %.2f); latent attitude error after alignment, "
         "mean %.1f°, median %.1f°; learned principal moments %s."
-        % (checkpoint, ev["trajectories"], ev["pixel_mse_x1e3"]["mean"], ev["pixel_mse_x1e3"]["std"],
-           ev["autoencoder_pixel_mse_x1e3"], enc["mean"], enc.get("median", float("nan")), moments_text(ev)),
+        % (checkpoint, ev["trajectories"], pixel_text(ev), ev["autoencoder_pixel_mse_x1e3"], enc["mean"],
+           enc.get("median", float("nan")), moments_text(ev)),
     ]
 
 
@@ -172,10 +210,11 @@ HEADER = """# Shipped models
 Twelve models, a float32 and an int8 file for each of the six bodies.
 **Five bodies'** were trained without labels (`./rbd reproduce --body
 NAME`, sections below): the prism, the cube, the non-uniform cube and
-CloudSat by the chart recipe, the non-uniform prism from the prism's run
-(the two look alike). Their encoders find the attitude to a median of
-6.7°, 6.6°, 5.6°, 6.3° and 4.0° on the test split, and their J is within
-0.6 %, 0.2 %, 1.6 %, 0.4 % and 1.1 % of the truth; docs/RESULTS.md ("The
+CloudSat by the chart recipe (the prism with a relabel round after it),
+the non-uniform prism from the prism's first-round run (the two look
+alike). Their encoders find the attitude to a median of 4.5°, 6.6°,
+5.6°, 6.3° and 4.0° on the test split, and their J is within 0.8 %,
+0.2 %, 1.6 %, 0.4 % and 1.1 % of the truth; docs/RESULTS.md ("The
 learned models") scores them in the flight runtime. **CALIPSO's** was
 trained by the paper's recipe on the CPU with a small budget (one epoch):
 it has learned colour, position and coarse motion, not the attitude, and
@@ -205,12 +244,14 @@ own (the prism before J had a learning rate of its own, hence
 minutes):
 
 ```
-./rbd reproduce --body prism --so3-only --lr-inertia 0   # the chart recipe: runs/prism-chart, runs/prism-so3-chart
-./rbd reproduce --body cube --so3-only                   # the chart recipe with J's own rate 1e-3: runs/cube-chart, runs/cube-so3-chart
-./rbd reproduce --body cube-nonuniform --so3-only        # the same: runs/cube-nonuniform-chart, runs/cube-nonuniform-so3-chart
-./rbd reproduce --body cloudsat --so3-only               # the same, its chart on chroma blurred by 2 px: runs/cloudsat-chart, runs/cloudsat-so3-chart
+./rbd reproduce --body prism --so3-only --lr-inertia 0   # the chart recipe: runs/prism-chart, runs/prism-so3-chart,
+                                                         # then the relabel round: runs/prism-relabel, runs/prism-so3-relabel{-encoder,}
+cp out/reproduce/prism-relabel.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to prism.*
+./rbd reproduce --body cube --so3-only --no-relabel      # the chart recipe with J's own rate 1e-3: runs/cube-chart, runs/cube-so3-chart
+./rbd reproduce --body cube-nonuniform --so3-only --no-relabel   # the same: runs/cube-nonuniform-chart, runs/cube-nonuniform-so3-chart
+./rbd reproduce --body cloudsat --so3-only --no-relabel  # the same, its chart on chroma blurred by 2 px: runs/cloudsat-chart, runs/cloudsat-so3-chart
 cp out/reproduce/NAME-chart.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to NAME.*
-./rbd reproduce --body prism-nonuniform --so3-only       # from runs/prism-so3-chart: runs/prism-nonuniform-so3-from-prism
+./rbd reproduce --body prism-nonuniform --so3-only --no-relabel  # from runs/prism-so3-chart: runs/prism-nonuniform-so3-from-prism
 cp out/reproduce/prism-nonuniform-from-prism.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to prism-nonuniform.*
 ```
 The recipe exports `checkpoint_best.pt` and `checkpoint_last.pt` and keeps
