@@ -247,11 +247,11 @@ minutes):
 ./rbd reproduce --body prism --so3-only --lr-inertia 0   # the chart recipe: runs/prism-chart, runs/prism-so3-chart,
                                                          # then the relabel round: runs/prism-relabel, runs/prism-so3-relabel{-encoder,}
 cp out/reproduce/prism-relabel.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to prism.*
-./rbd reproduce --body cube --so3-only --no-relabel      # the chart recipe with J's own rate 1e-3: runs/cube-chart, runs/cube-so3-chart
-./rbd reproduce --body cube-nonuniform --so3-only --no-relabel   # the same: runs/cube-nonuniform-chart, runs/cube-nonuniform-so3-chart
-./rbd reproduce --body cloudsat --so3-only --no-relabel  # the same, its chart on chroma blurred by 2 px: runs/cloudsat-chart, runs/cloudsat-so3-chart
+./rbd reproduce --body cube --so3-only                   # the chart recipe with J's own rate 1e-3: runs/cube-chart, runs/cube-so3-chart
+./rbd reproduce --body cube-nonuniform --so3-only        # the same: runs/cube-nonuniform-chart, runs/cube-nonuniform-so3-chart
+./rbd reproduce --body cloudsat --so3-only               # the same, its chart on chroma blurred by 2 px: runs/cloudsat-chart, runs/cloudsat-so3-chart
 cp out/reproduce/NAME-chart.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to NAME.*
-./rbd reproduce --body prism-nonuniform --so3-only --no-relabel  # from runs/prism-so3-chart: runs/prism-nonuniform-so3-from-prism
+./rbd reproduce --body prism-nonuniform --so3-only       # from runs/prism-so3-chart: runs/prism-nonuniform-so3-from-prism
 cp out/reproduce/prism-nonuniform-from-prism.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to prism-nonuniform.*
 ```
 The recipe exports `checkpoint_best.pt` and `checkpoint_last.pt` and keeps
