@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# rbd-inspect, rbd-predict and rbd-score as users run them, on the synthetic test models:
+# rbd-inspect, rbd-predict, rbd-score and rbd-relabel as users run them, on the synthetic test models:
 #   cli_test.sh BIN_DIR TESTS_BIN_DIR SCHEMA
 set -u
 BIN="$1"; TBIN="$2"; SCHEMA="$3"
@@ -94,4 +94,29 @@ out=$("$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --hor
 echo '{"test": [7]}' > "$work/bad_split.json"
 out=$("$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 8 --split-file "$work/bad_split.json" 2>&1); rc=$?
 [ $rc -eq 1 ] && echo "$out" | grep -q "outside" || fail "split outside the dataset: rc=$rc: $out"
-echo "inspect/predict/score CLI checks passed"
+
+# rbd-relabel: one fitted attitude per frame in rbd-chart's format, the same
+# bytes at any thread count, the truth opened only with --score.
+"$BIN/rbd-relabel" --model "$work/test.f32.rbdm" --dataset "$work/ds" --out "$work/rl1" --threads 1 >/dev/null 2>&1 \
+  || fail "relabel"
+head -c 128 "$work/rl1/chart.npy" | grep -q "'descr': '<f8'.*'shape': (2, 11, 4)" || fail "relabel: chart.npy is not float64 (2, 11, 4)"
+"$BIN/rbd-relabel" --model "$work/test.f32.rbdm" --dataset "$work/ds" --out "$work/rl2" --threads 2 --window 5 --hop 3 \
+  >/dev/null 2>&1 || fail "relabel --threads 2 --window 5"
+"$BIN/rbd-relabel" --model "$work/test.f32.rbdm" --dataset "$work/ds" --out "$work/rl3" --threads 1 --window 5 --hop 3 \
+  >/dev/null 2>&1 || fail "relabel --window 5"
+cmp -s "$work/rl2/chart.npy" "$work/rl3/chart.npy" || fail "relabel: the chart depends on --threads"
+! cmp -s "$work/rl1/chart.npy" "$work/rl3/chart.npy" || fail "relabel: --window changes nothing"
+grep -q '"score"' "$work/rl1/chart.json" && fail "relabel: a score without --score"
+rm "$work/ds/quat.npy.bak" 2>/dev/null; mv "$work/ds/quat.npy" "$work/ds/quat.npy.bak"
+"$BIN/rbd-relabel" --model "$work/test.f32.rbdm" --dataset "$work/ds" --out "$work/rl4" >/dev/null 2>&1 \
+  || fail "relabel reads the truth without --score"
+cmp -s "$work/rl1/chart.npy" "$work/rl4/chart.npy" || fail "relabel: the chart depends on the truth"
+out=$("$BIN/rbd-relabel" --model "$work/test.f32.rbdm" --dataset "$work/ds" --out "$work/rl5" --score 2>&1); rc=$?
+[ $rc -eq 1 ] && echo "$out" | grep -q "quat.npy" || fail "relabel --score without quat.npy: rc=$rc: $out"
+mv "$work/ds/quat.npy.bak" "$work/ds/quat.npy"
+"$BIN/rbd-relabel" --model "$work/test.f32.rbdm" --dataset "$work/ds" --out "$work/rl6" --score >/dev/null 2>&1 \
+  || fail "relabel --score"
+tr -d ' \n' < "$work/rl6/chart.json" | grep -q '"fitted":{"mean_deg"' || fail "relabel --score: no fitted score"
+out=$("$BIN/rbd-relabel" --model "$work/test.f32.rbdm" --dataset "$work/ds" --out "$work/rl7" --window 12 2>&1); rc=$?
+[ $rc -eq 1 ] && echo "$out" | grep -q "fewer than --window" || fail "relabel --window 12 on 11 frames: rc=$rc: $out"
+echo "inspect/predict/score/relabel CLI checks passed"
