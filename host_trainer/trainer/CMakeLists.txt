@@ -19,13 +19,16 @@ add_library(rbd_trainer STATIC
   learning_curve.cpp
   schedule.cpp
   chart.cpp
+  model_inertia.cpp
 )
 add_library(rbd::trainer ALIAS rbd_trainer)
 target_include_directories(rbd_trainer PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(rbd_trainer
   PUBLIC rbd::host_common nlohmann_json::nlohmann_json Eigen3::Eigen ${TORCH_LIBRARIES}
-  PRIVATE ${OpenCV_LIBS})
+  PRIVATE ${OpenCV_LIBS} rbd::runtime)
 target_include_directories(rbd_trainer SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+# model_inertia.cpp reads a model file as the host tools do (tools/model_file.h).
+target_include_directories(rbd_trainer PRIVATE ${PROJECT_SOURCE_DIR}/tools)
 target_compile_options(rbd_trainer PRIVATE -Wall -Wextra)
 
 add_executable(rbd-train train_main.cpp)

@@ -115,12 +115,16 @@ Tensor InertiaImpl::J() {
   return M / M.trace();
 }
 
-void InertiaImpl::fix(const torch::Tensor& J_fixed) {
+void InertiaImpl::set(const torch::Tensor& J_new) {
   torch::NoGradGuard no_grad;
-  const Tensor L = torch::linalg::cholesky((J_fixed / J_fixed.trace()).to(diag_raw_.dtype()));
+  const Tensor L = torch::linalg::cholesky((J_new / J_new.trace()).to(diag_raw_.dtype()));
   // J() = M / tr M with M = L L^T and diag(L) = softplus(diag_raw) + 1e-3.
   diag_raw_.copy_(torch::log(torch::expm1(torch::diagonal(L) - 1e-3)));
   lower_.copy_(torch::stack({L[1][0], L[2][0], L[2][1]}));
+}
+
+void InertiaImpl::fix(const torch::Tensor& J_fixed) {
+  set(J_fixed);
   diag_raw_.set_requires_grad(false);
   lower_.set_requires_grad(false);
 }
@@ -129,6 +133,10 @@ void InertiaImpl::fix(const torch::Tensor& J_fixed) {
 
 void SequenceModel::fix_inertia(const torch::Tensor&) {
   throw std::runtime_error(model_kind_name(kind_) + " has no learned J to fix (so3 only)");
+}
+
+void SequenceModel::set_inertia(const torch::Tensor&) {
+  throw std::runtime_error(model_kind_name(kind_) + " has no learned J to set (so3 only)");
 }
 
 SequenceModel::SequenceModel(ModelKind kind, double dt, std::int64_t substeps, std::int64_t encoder_width)
@@ -159,6 +167,7 @@ class So3Model : public SequenceModel {
 
   Tensor inertia() override { return inertia_->J(); }
   void fix_inertia(const Tensor& J) override { inertia_->fix(J); }
+  void set_inertia(const Tensor& J) override { inertia_->set(J); }
 
  private:
   // The step dt_ s in s substeps_ RK4 steps: the same step length as s = 1.

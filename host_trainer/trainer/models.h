@@ -68,8 +68,10 @@ class InertiaImpl : public torch::nn::Module {
  public:
   InertiaImpl();
   torch::Tensor J();  // (3, 3)
-  // Sets J to `J_fixed` (3, 3, positive definite, any scale: J is normalised
-  // to trace 1) and stops its training (no gradient reaches it).
+  // Sets J to `J_new` (3, 3, positive definite, any scale: J is normalised
+  // to trace 1); J goes on learning.
+  void set(const torch::Tensor& J_new);
+  // set(J_fixed), and stops J's training (no gradient reaches it).
   void fix(const torch::Tensor& J_fixed);
 
  private:
@@ -105,6 +107,8 @@ class SequenceModel : public torch::nn::Module {
   virtual torch::Tensor inertia() { return {}; }
   // Fixes J (so3; InertiaImpl::fix); the baselines throw.
   virtual void fix_inertia(const torch::Tensor& J);
+  // Sets J and leaves it learning (so3; InertiaImpl::set); the baselines throw.
+  virtual void set_inertia(const torch::Tensor& J);
 
  protected:
   // predict's work, stride >= 1 checked.

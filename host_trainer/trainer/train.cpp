@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -17,6 +18,7 @@
 #include "distributed.h"
 #include "hgn.h"
 #include "learning_curve.h"
+#include "model_inertia.h"
 #include "models.h"
 #include "progress.h"
 #include "run_io.h"
@@ -350,6 +352,29 @@ InitSource init_source(const TrainOptions& o) {
   return s;
 }
 
+// config.json's "init_inertia_from" for --init-inertia-from: the model
+// file's path, hash and J normalised to trace 1 (null without the option).
+json init_inertia_record(const TrainOptions& o, const std::array<double, 9>& J) {
+  if (o.init_inertia_from.empty()) return json();
+  const double trace = J[0] + J[4] + J[8];
+  json rows = json::array();
+  for (int r = 0; r < 3; ++r) rows.push_back({J[3 * r] / trace, J[3 * r + 1] / trace, J[3 * r + 2] / trace});
+  return {{"model", fs::absolute(o.init_inertia_from).lexically_normal().string()},
+          {"fnv1a64", file_fnv1a64(o.init_inertia_from)},
+          {"J", rows}};
+}
+
+// The initial J of --init-inertia-from (checked: so3, not with the true
+// inertia diagnostic), or an empty array without the option.
+std::array<double, 9> initial_inertia(const TrainOptions& o, ModelKind kind, Diagnostic diagnostic) {
+  if (o.init_inertia_from.empty()) return {};
+  if (kind != ModelKind::kSo3) throw std::runtime_error("--init-inertia-from: --model so3 only (the others learn no J)");
+  if (diagnostic == Diagnostic::kTrueInertia) {
+    throw std::runtime_error("--init-inertia-from: not with --diagnostic true-inertia, which fixes J at the truth");
+  }
+  return model_file_inertia(o.init_inertia_from);
+}
+
 // The run's own diagnostic, or, started from a diagnostic run, that one's
 // marked as inherited (rbd-export and ./rbd reproduce refuse both).
 std::string effective_diagnostic(const TrainOptions& o) {
@@ -358,7 +383,8 @@ std::string effective_diagnostic(const TrainOptions& o) {
   return inherited.empty() ? "" : inherited + " (inherited through --init-from)";
 }
 
-json make_config_json(const TrainOptions& o, const Dataset& data, const json& loss_weights, const std::string& preset) {
+json make_config_json(const TrainOptions& o, const Dataset& data, const json& loss_weights, const std::string& preset,
+                      const std::array<double, 9>& init_inertia) {
   const DatasetMeta& m = data.meta();
   return {{"format", "rbd-run"},
           {"version", 1},
@@ -388,6 +414,7 @@ json make_config_json(const TrainOptions& o, const Dataset& data, const json& lo
           {"lr_inertia", o.lr_inertia},
           {"diagnostic", effective_diagnostic(o)},
           {"init_from", init_source(o).record},
+          {"init_inertia_from", init_inertia_record(o, init_inertia)},
           {"chart", o.chart.empty() ? json()
                                     : json{{"path", fs::absolute(o.chart).lexically_normal().string()},
                                            {"fnv1a64", file_fnv1a64(o.chart)}}},
@@ -400,7 +427,8 @@ json make_config_json(const TrainOptions& o, const Dataset& data, const json& lo
 // Runs written before a key existed get its neutral value.
 const char* const kFixedKeys[] = {"dataset", "model",  "seq_len",      "batch",      "world_size", "micro_batches",
                                   "lr",      "weight_decay", "grad_clip", "seed",    "substeps",   "loss_weights",
-                                  "schedule", "lr_inertia",  "diagnostic", "init_from", "chart", "encoder_width"};
+                                  "schedule", "lr_inertia",  "diagnostic", "init_from", "chart", "encoder_width",
+                                  "init_inertia_from"};
 json fixed_value(const json& config, const char* key) {
   if (!config.contains(key)) {
     if (std::strcmp(key, "world_size") == 0 || std::strcmp(key, "micro_batches") == 0) return 1;
@@ -706,7 +734,8 @@ TrainSummary run_training(const TrainOptions& o) {
   const std::string config_path = run + "/config.json", split_path = run + "/split.json";
   const std::string last_path = run + "/checkpoint_last.pt", best_path = run + "/checkpoint_best.pt";
   const std::string metrics_path = run + "/metrics.jsonl";
-  json config = make_config_json(o, data, loss_weights, preset);
+  const std::array<double, 9> init_inertia = initial_inertia(o, kind, diagnostic);
+  json config = make_config_json(o, data, loss_weights, preset, init_inertia);
   Split split;
   if (o.resume) {
     const RunConfig old = read_run_config(run);
@@ -758,6 +787,9 @@ TrainSummary run_training(const TrainOptions& o) {
   if (!o.init_from.empty() && !o.resume) {
     load_model_weights(o.init_from + "/checkpoint_last.pt", model, device);
     fix_true_inertia();
+  }
+  if (!o.init_inertia_from.empty() && !o.resume) {
+    trainee.sequence->set_inertia(torch::tensor(std::vector<double>(init_inertia.begin(), init_inertia.end())).view({3, 3}));
   }
   if (o.resume) {
     pos = load_checkpoint(last_path, model, optimizer, device);

@@ -54,6 +54,11 @@ struct TrainOptions {
   // encoder; a run started from a diagnostic run is itself marked
   // diagnostic (its weights saw the truth).
   std::string init_from;
+  // A model file (.rbdm) whose J (verified by the flight runtime) is the
+  // initial J, still learned (so3; applied after init_from, not on resume).
+  // For a run on rbd-relabel's chart, which lies in that model's latent
+  // frame: J need not travel there from a random start (experiments.md E77).
+  std::string init_inertia_from;
   // Learning curve (learning_curve.h): a point every curve_minutes of
   // training time (0: none) on curve_trajectories validation trajectories,
   // predictions curve_horizon frames ahead.

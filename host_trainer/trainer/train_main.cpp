@@ -74,6 +74,10 @@ int main(int argc, char** argv) {
   app.add_option("--init-from", o.init_from,
                  "start from the weights (networks, J) of this run directory's checkpoint_last.pt, with a fresh "
                  "optimiser and window count; a run started from a diagnostic run is marked diagnostic too");
+  app.add_option("--init-inertia-from", o.init_inertia_from,
+                 "start J (so3) at the J of this model file (.rbdm), still learned; after --init-from, which it "
+                 "overrides for J only. For a run on rbd-relabel's chart of that model (docs/training.md)")
+      ->check(CLI::ExistingFile);
   auto* curve = app.add_option_group("Learning curve", "validation figures against the truth while training "
                                                        "(learning_curve.jsonl; never used by a loss)");
   curve->add_option("--curve-minutes", o.curve_minutes, "a point every this many minutes of training (0: none)")

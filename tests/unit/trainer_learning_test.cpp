@@ -863,6 +863,72 @@ TEST_F(LearningRuns, SupervisedEncoderCeilingLearnsTheAttitude) {
   EXPECT_EQ(config.at("init_from").at("run"), fs::absolute(root_ + "/run").lexically_normal().string());
 }
 
+TEST_F(LearningRuns, InitInertiaFromAModelFileStartsJThereAndLearnsOn) {
+  rbd_test::TinyDataset spec;
+  const std::string data = root_ + "/data";
+  rbd_test::write_tiny_dataset(data, spec);
+  auto short_run = [&](const std::string& name, std::uint64_t seed) {
+    tr::TrainOptions o = options(data, root_ + "/" + name);
+    o.epochs = 1;
+    o.batch = 8;
+    o.seq_len = 4;
+    o.seed = seed;
+    o.lr_inertia = 1e-2;
+    o.curve_minutes = 1e-9;  // a point per batch: the first is the initial J
+    return o;
+  };
+  // A model file whose J is the source run's last.
+  tr::TrainOptions source = short_run("source", 3);
+  tr::run_training(source);
+  const auto source_curve = curve_lines(source.out_dir);
+  ASSERT_GE(source_curve.size(), 2u);
+  const std::string model = root_ + "/source-model";
+  const std::string command = std::string(RBD_EXPORT_EXE) + " --run " + source.out_dir + " --out " + model +
+                              " > " + root_ + "/source-export.log 2>&1";
+  ASSERT_EQ(std::system(command.c_str()), 0) << command;
+
+  tr::TrainOptions plain = short_run("plain", 5), started = short_run("started", 5);
+  started.init_inertia_from = model + ".f32.rbdm";
+  tr::run_training(plain);
+  tr::run_training(started);
+  const auto plain_curve = curve_lines(plain.out_dir), started_curve = curve_lines(started.out_dir);
+  ASSERT_GE(started_curve.size(), 2u);
+  for (const char* m : {"J_m0", "J_m1"}) {
+    const double from_file = source_curve.back().at(m).get<double>();
+    EXPECT_NEAR(started_curve.front().at(m).get<double>(), from_file, 1e-5) << m << ": J starts at the file's";
+    EXPECT_GT(std::abs(plain_curve.front().at(m).get<double>() - from_file), 1e-3)
+        << m << ": the seed's random J is elsewhere, so the test can see the option";
+  }
+  EXPECT_NE(started_curve.back().at("J_m0").get<double>(), started_curve.front().at("J_m0").get<double>())
+      << "J goes on learning";
+  EXPECT_NE(started_curve.front().at("att_enc_mean_deg"), source_curve.back().at("att_enc_mean_deg"))
+      << "only J is taken from the file, not the networks";
+  const nlohmann::json config = nlohmann::json::parse(std::ifstream(started.out_dir + "/config.json"));
+  const nlohmann::json& record = config.at("init_inertia_from");
+  EXPECT_EQ(record.at("fnv1a64").get<std::string>().size(), 16u);
+  const auto& J = record.at("J");
+  EXPECT_NEAR(J[0][0].get<double>() + J[1][1].get<double>() + J[2][2].get<double>(), 1.0, 1e-9);
+  EXPECT_NEAR(J[0][1].get<double>(), J[1][0].get<double>(), 1e-7);
+  EXPECT_TRUE(nlohmann::json::parse(std::ifstream(plain.out_dir + "/config.json")).at("init_inertia_from").is_null());
+
+  // Refused: another model kind, the true-inertia diagnostic, a file that is not a model, and a
+  // resumed run whose J source changed.
+  auto expect_refused = [&](auto change, const char* what) {
+    tr::TrainOptions bad = short_run(std::string("bad-") + what, 5);
+    bad.init_inertia_from = model + ".f32.rbdm";
+    change(bad);
+    EXPECT_THROW(tr::run_training(bad), std::runtime_error) << what;
+  };
+  expect_refused([](tr::TrainOptions& b) { b.model = "lstm"; b.lr_inertia = 0.0; }, "lstm");
+  expect_refused([](tr::TrainOptions& b) { b.diagnostic = "true-inertia"; }, "true-inertia");
+  expect_refused([&](tr::TrainOptions& b) { b.init_inertia_from = source.out_dir + "/config.json"; }, "not-a-model");
+  tr::TrainOptions again = started;
+  again.resume = true;
+  again.epochs = 2;
+  again.init_inertia_from = model + ".int8.rbdm";
+  EXPECT_THROW(tr::run_training(again), std::runtime_error) << "a resumed run with another J source";
+}
+
 TEST_F(LearningRuns, TrueInertiaDiagnosticHoldsTheTrueJAndTrainsTheRest) {
   const auto lines = ceiling_curve("true-inertia", 16, 2);
   ASSERT_GE(lines.size(), 2u);
