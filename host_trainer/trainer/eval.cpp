@@ -16,8 +16,11 @@
 #include "dataset.h"
 #include "figures.h"
 #include "learning_curve.h"
+#include "models.h"
 #include "progress.h"
+#include "rbd/limits.h"
 #include "run_io.h"
+#include "so3_torch.h"
 
 namespace rbd::trainer {
 namespace fs = std::filesystem;
@@ -46,6 +49,27 @@ void mean_std(const std::vector<double>& v, double* mean, double* std_dev) {
 }
 
 constexpr double kRadToDeg = 57.29577951308232;
+
+// Per trajectory of the batch: whether its prediction is scored. The flight
+// runtime refuses a state that would turn the body more than
+// kMaxStepRotation in one RK4 sub-step (kRateOutOfRange, rbd/limits.h:
+// typically an encoding that flipped between the two given frames), and
+// rbd-score leaves such trajectories out. rbd-eval applies the runtime's
+// bound (within_step_rotation) to the learned J and the first predicted
+// state (so3; the flow conserves the energy), and leaves out any prediction
+// that is not finite (every model).
+std::vector<bool> scored_trajectories(const Tensor& pred, const LatentRollout* rollout, const Tensor& J, double h) {
+  Tensor keep = torch::isfinite(pred).flatten(1).all(1);
+  if (rollout != nullptr && J.defined() && rollout->pi_body.defined()) {
+    const Tensor J_inv = torch::inverse(J.detach().to(torch::kFloat64));
+    const Tensor pi = rollout->pi_body.select(1, 0).detach().to(torch::kFloat64);  // (B, 3)
+    keep = keep & within_step_rotation(pi, J_inv, h, static_cast<double>(rbd::kMaxStepRotation)).to(keep.device());
+  }
+  const Tensor k = keep.to(torch::kCPU).contiguous();
+  std::vector<bool> out(static_cast<std::size_t>(k.size(0)));
+  for (std::int64_t b = 0; b < k.size(0); ++b) out[static_cast<std::size_t>(b)] = k[b].item<bool>();
+  return out;
+}
 
 }  // namespace
 
@@ -93,6 +117,8 @@ EvalReport run_evaluation(const EvalOptions& o) {
   torch::NoGradGuard no_grad;
 
   const std::int64_t H = o.horizon;
+  const double sub_step = data.meta().dt / static_cast<double>(config.json.value("substeps", std::int64_t{1}));
+  std::vector<std::int64_t> refused;                             // trajectories left out (scored_trajectories)
   std::vector<double> per_traj;                                  // mean over t of the MSE
   std::vector<std::vector<double>> per_step(static_cast<std::size_t>(H));
   double ae_sum = 0.0;
@@ -115,16 +141,20 @@ EvalReport run_evaluation(const EvalOptions& o) {
     const Tensor target = frames.narrow(1, 2, H);
     Tensor pred;        // frames t = 2 .. H+1 (B, H, 3, 28, 28), clamped to [0,1]
     Tensor third_row;   // strip: autoencoder (t = 0 .. H+1), or hgn's decoded t = 0, 1
+    std::vector<bool> scored;
     if (is_hgn) {
       // The rollout from the posterior mean given frames 0 and 1: t = 0 .. H+1, scored from t = 2.
       const Tensor rollout = hgn->rollout_frames(frames.select(1, 0), frames.select(1, 1), H + 1).clamp(0.0, 1.0);
       pred = rollout.narrow(1, 2, H);
+      scored = scored_trajectories(pred, nullptr, Tensor(), sub_step);
       if (i0 == 0) third_row = rollout[0].narrow(0, 0, 2);
     } else {
       const Tensor R_ae = model->encode(frames.flatten(0, 1)).view({B, n_frames, 3, 3});
       // Autoregressive rollout from the two given frames; t = 1 .. H+1, scored from t = 2.
-      const Tensor R_pred = model->predict(R_ae.select(1, 0), R_ae.select(1, 1), H + 1).inertial_R_body.narrow(1, 1, H);
+      const LatentRollout rollout = model->predict(R_ae.select(1, 0), R_ae.select(1, 1), H + 1);
+      const Tensor R_pred = rollout.inertial_R_body.narrow(1, 1, H);
       pred = model->decode(R_pred.flatten(0, 1)).clamp(0.0, 1.0).view({B, H, 3, 28, 28});
+      scored = scored_trajectories(pred, &rollout, model->inertia(), sub_step);
       const Tensor recon =
           model->decode(R_ae.narrow(1, 2, H).flatten(0, 1)).clamp(0.0, 1.0).view({B, H, 3, 28, 28});
       ae_sum += (recon - target).pow(2).mean({2, 3, 4}).sum().item<double>();
@@ -133,18 +163,23 @@ EvalReport run_evaluation(const EvalOptions& o) {
       const auto ae = to_matrices(R_ae);
       const auto pr = to_matrices(R_pred);
       latent_ae.insert(latent_ae.end(), ae.begin(), ae.end());
-      latent_pred.insert(latent_pred.end(), pr.begin(), pr.end());
-      for (const auto& [k, t0] : starts) {
+      for (std::int64_t b = 0; b < B; ++b) {
+        const std::int64_t k = starts[static_cast<std::size_t>(b)].first;
         for (std::int64_t t = 0; t < n_frames; ++t) {
           const Eigen::Matrix3d R = quat_to_matrix_d(data.inertial_q_body(k, t));
           truth_ae.push_back(R);
-          if (t >= 2) truth_pred.push_back(R);
+          if (t >= 2 && scored[static_cast<std::size_t>(b)]) truth_pred.push_back(R);
         }
+        if (scored[static_cast<std::size_t>(b)]) latent_pred.insert(latent_pred.end(), pr.begin() + b * H, pr.begin() + (b + 1) * H);
       }
     }
     const Tensor mse = (pred - target).pow(2).mean({2, 3, 4}).to(torch::kCPU).to(torch::kFloat64).contiguous();
     const double* m = mse.data_ptr<double>();
     for (std::int64_t b = 0; b < B; ++b) {
+      if (!scored[static_cast<std::size_t>(b)]) {
+        refused.push_back(starts[static_cast<std::size_t>(b)].first);
+        continue;
+      }
       double s = 0.0;
       for (std::int64_t j = 0; j < H; ++j) {
         s += m[b * H + j];
@@ -162,8 +197,13 @@ EvalReport run_evaluation(const EvalOptions& o) {
     bar.update(static_cast<std::int64_t>(i1));
   }
   bar.finish();
+  if (per_traj.empty()) {
+    throw std::runtime_error("every trajectory's prediction was left out (its rate is beyond the flight runtime's "
+                             "kMaxStepRotation, or it is not finite): nothing to score");
+  }
 
   EvalReport r;
+  r.refused = refused;
   r.split = o.split;
   r.horizon = H;
   r.trajectories = static_cast<std::int64_t>(per_traj.size());
@@ -179,7 +219,7 @@ EvalReport run_evaluation(const EvalOptions& o) {
   json autoencoder = nullptr, latent_error = nullptr, moments = nullptr;
   if (!is_hgn) {
     r.has_latent = true;
-    r.ae_pixel_mse_x1e3 = 1e3 * ae_sum / static_cast<double>(per_traj.size() * static_cast<std::size_t>(H));
+    r.ae_pixel_mse_x1e3 = 1e3 * ae_sum / static_cast<double>(trajectories.size() * static_cast<std::size_t>(H));
     autoencoder = r.ae_pixel_mse_x1e3;
     const AttitudeAlignment alignment = align_attitudes(latent_ae, truth_ae);
     r.latent_encoder_error_deg_mean = alignment.mean_rad * kRadToDeg;
@@ -259,6 +299,7 @@ EvalReport run_evaluation(const EvalOptions& o) {
       {"split", o.split},
       {"horizon", H},
       {"trajectories", r.trajectories},
+      {"trajectories_refused", r.refused},
       {"model", config.json.at("model")},
       {"run", o.run_dir},
       {"checkpoint", o.checkpoint},
@@ -278,6 +319,12 @@ EvalReport run_evaluation(const EvalOptions& o) {
               config.json.at("model").get<std::string>().c_str(), o.split.c_str(),
               static_cast<long long>(r.trajectories), static_cast<long long>(H), static_cast<long long>(H + 1));
   std::printf("  pixel MSE x1e3 (prediction):     %.3f +- %.3f\n", r.pixel_mse_x1e3_mean, r.pixel_mse_x1e3_std);
+  if (!r.refused.empty()) {
+    std::printf("  left out, as the flight runtime refuses their rate (or not finite): %zu of %zu trajectories:",
+                r.refused.size(), trajectories.size());
+    for (std::int64_t k : r.refused) std::printf(" %lld", static_cast<long long>(k));
+    std::printf("\n");
+  }
   if (r.has_latent) {
     std::printf("  pixel MSE x1e3 (autoencoder):    %.3f\n", r.ae_pixel_mse_x1e3);
     std::printf("  latent attitude error (encoder): mean %.2f deg, median %.2f deg, max %.2f deg; prediction at t=%lld: %.2f deg\n",

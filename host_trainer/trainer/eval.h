@@ -29,7 +29,10 @@ struct EvalOptions {
 struct EvalReport {
   std::string split;
   std::int64_t horizon = 0;
-  std::int64_t trajectories = 0;
+  std::int64_t trajectories = 0;  // scored: the split's, less `refused`
+  // Trajectories whose two-frame prediction is left out, as the flight
+  // runtime refuses its rate (kRateOutOfRange) or it is not finite.
+  std::vector<std::int64_t> refused;
   double pixel_mse_x1e3_mean = 0.0, pixel_mse_x1e3_std = 0.0;
   std::vector<double> per_step_mean_x1e3, per_step_std_x1e3;  // t = 2 .. horizon + 1
   bool has_latent = false;                                    // so3, lstm, node; false: hgn

@@ -201,4 +201,11 @@ RigidBodyTensors rollout(const RigidBodyTensors& initial, const Tensor& J_inv, d
   return {torch::stack(qs, dim), torch::stack(pis, dim)};
 }
 
+Tensor within_step_rotation(const Tensor& pi_body, const Tensor& J_inv, double h, double max_step_rotation) {
+  const Tensor twice_energy = (pi_body * at::matmul(pi_body, J_inv.transpose(0, 1))).sum(-1).clamp_min(0.0);
+  const Tensor frobenius = J_inv.pow(2).sum().sqrt();
+  const Tensor bound = h * (twice_energy * frobenius).sqrt();
+  return bound <= max_step_rotation;  // NaN and inf: false
+}
+
 }  // namespace rbd::trainer

@@ -74,4 +74,12 @@ RigidBodyTensors rk4_step(const RigidBodyTensors& state, const torch::Tensor& J_
 RigidBodyTensors rollout(const RigidBodyTensors& initial, const torch::Tensor& J_inv, double dt,
                          std::int64_t substeps, std::int64_t n_steps);
 
+// Whether the flight runtime integrates the state pi_body (..., 3) under
+// J_inv (3, 3) with RK4 sub-steps of h: its bound on the rotation of one
+// sub-step, h sqrt(2E ||J^-1||_F) (check_step_rotation, rbd/dynamics.h), is
+// at most max_step_rotation (the runtime's kMaxStepRotation, rbd/limits.h).
+// A bool tensor (...); a bound that is not finite gives false.
+torch::Tensor within_step_rotation(const torch::Tensor& pi_body, const torch::Tensor& J_inv, double h,
+                                   double max_step_rotation);
+
 }  // namespace rbd::trainer

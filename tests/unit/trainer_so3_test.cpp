@@ -9,6 +9,7 @@
 
 #include "models.h"
 #include "rbd/dynamics.h"
+#include "rbd/limits.h"
 #include "rbd/so3.h"
 #include "so3_torch.h"
 #include "test_support.h"
@@ -157,6 +158,49 @@ TEST(TrainerSo3, Rk4RolloutMatchesRuntime) {
   EXPECT_LT(max_abs_diff(out.pi_body, p_ref) / p_ref.norm(2, -1).max().item<float>(), 1e-5f);
   // The kinematics have the factor 1/2: the attitude really moves.
   EXPECT_GT(max_abs_diff(out.inertial_q_body.select(1, steps - 1), torch::stack(q0s)), 0.1f);
+}
+
+TEST(TrainerSo3, StepRotationBoundAgreesWithTheRuntime) {
+  // rbd-eval leaves out the trajectories whose state the runtime refuses
+  // (kRateOutOfRange); within_step_rotation must decide as check_step_rotation
+  // does, on both sides of the bound, for general J at several scales.
+  std::mt19937_64 rng(31);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  int within = 0, beyond = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const float scale = std::pow(10.0f, 2.0f * u(rng));  // J's scale 0.01 .. 100
+    const rbd::Mat3 J{{{scale * (1.0f + 0.2f * u(rng)), 0.05f * scale * u(rng), 0.0f},
+                       {0.0f, scale * (2.0f + 0.2f * u(rng)), 0.1f * scale * u(rng)},
+                       {0.0f, 0.0f, scale * (3.0f + 0.2f * u(rng))}}};
+    rbd::Mat3 Js = J;  // symmetric: the upper triangle mirrored
+    Js.m[1][0] = J.m[0][1];
+    Js.m[2][1] = J.m[1][2];
+    rbd::Inertia inertia{};
+    ASSERT_EQ(rbd::make_inertia(Js, &inertia), rbd::Status::kOk);
+    const float h = 0.01f * (1.5f + u(rng));
+    const float magnitude = scale * std::pow(10.0f, 3.0f * u(rng));
+    const rbd::Vec3 pi{magnitude * u(rng), magnitude * u(rng), magnitude * u(rng)};
+    double frobenius_sq = 0.0, twice_energy = 0.0;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) {
+        frobenius_sq += double(inertia.J_inv.m[r][c]) * inertia.J_inv.m[r][c];
+        const double pr = r == 0 ? pi.x : r == 1 ? pi.y : pi.z, pc = c == 0 ? pi.x : c == 1 ? pi.y : pi.z;
+        twice_energy += pr * inertia.J_inv.m[r][c] * pc;
+      }
+    const double bound = h * std::sqrt(twice_energy * std::sqrt(frobenius_sq));
+    if (std::abs(bound / rbd::kMaxStepRotation - 1.0) < 1e-4) continue;  // float and double may part here
+    const rbd::Status runtime = rbd::check_step_rotation(pi, inertia.J_inv, h);
+    const bool ours = tr::within_step_rotation(torch::tensor({pi.x, pi.y, pi.z}, torch::kFloat64),
+                                               to_tensor(inertia.J_inv).to(torch::kFloat64), h,
+                                               static_cast<double>(rbd::kMaxStepRotation))
+                          .item<bool>();
+    EXPECT_EQ(ours, runtime == rbd::Status::kOk) << "trial " << trial;
+    (ours ? within : beyond) += 1;
+  }
+  EXPECT_GT(within, 30) << "both sides of the bound are tried";
+  EXPECT_GT(beyond, 30);
+  const Tensor nan_pi = torch::full({3}, std::nan(""), torch::kFloat64);
+  EXPECT_FALSE(tr::within_step_rotation(nan_pi, torch::eye(3, torch::kFloat64), 0.01, 1.5).item<bool>());
 }
 
 Tensor grad_of(const Tensor& input, const std::function<Tensor(const Tensor&)>& f) {

@@ -80,6 +80,7 @@ TEST_F(TinyRuns, So3OverfitsTinyDatasetAndEvaluates) {
   e.json_path = root_ + "/report.json";
   const tr::EvalReport r = tr::run_evaluation(e);
   EXPECT_EQ(r.trajectories, 2);
+  EXPECT_TRUE(r.refused.empty()) << "no rate the runtime refuses on the overfitted run";
   EXPECT_EQ(r.per_step_mean_x1e3.size(), 10u);
   EXPECT_TRUE(std::isfinite(r.pixel_mse_x1e3_mean));
   EXPECT_TRUE(r.has_inertia);
@@ -87,6 +88,7 @@ TEST_F(TinyRuns, So3OverfitsTinyDatasetAndEvaluates) {
   const auto j = nlohmann::json::parse(in);
   EXPECT_EQ(j.at("split"), "test");
   EXPECT_EQ(j.at("horizon"), 10);
+  EXPECT_TRUE(j.at("trajectories_refused").is_array());
   EXPECT_TRUE(j.at("pixel_mse_x1e3").contains("mean"));
   EXPECT_TRUE(j.at("pixel_mse_x1e3").contains("std"));
   EXPECT_EQ(j.at("principal_moments").at("true"), (std::vector<double>{1.0 / 3.0, 2.0 / 3.0, 1.0}));
