@@ -72,9 +72,11 @@ def recipe_text(cfg):
         model = kept if os.path.exists(kept) else relabel["model"]
         return ("the relabel round: `rbd-relabel` of the first round's `%s` (trajectories fitted through its "
                 "encodings, windows of %d frames), a new encoder and decoder trained against that chart in `%s`, "
-                "then this run from it with the schedule `%s`, %s"
+                "then this run from it with the schedule `%s`, %s, %s"
                 % (relpath(model), relabel["options"]["window"], relpath(cfg["init_from"]["run"]),
-                   cfg["schedule"], j_rate))
+                   cfg["schedule"], j_rate,
+                   "J starting at the first round's J (`--init-inertia-from`), the J of the chart's latent frame"
+                   if cfg.get("init_inertia_from") else "J from the encoder run's random start"))
     if cfg.get("chart"):
         return ("the label-free chart recipe (`rbd-chart`, then `rbd-train --chart` with the schedule `%s`, %s)"
                 % (cfg["schedule"], j_rate))
@@ -89,7 +91,10 @@ def pixel_text(ev):
         # rbd-eval's LibTorch rollout has no rate bound: a pair of frames the
         # encoder flipped gives a rate that overflows (the runtime refuses it).
         return "not finite (a two-frame rollout diverged; rbd-score, which refuses such pairs, scores the rest)"
-    return "**%.2f ± %.2f**" % (mse["mean"], mse["std"])
+    refused = ev.get("trajectories_refused") or []
+    left_out = (" (%d more left out: the flight runtime refuses their two-frame rate, as rbd-score does)" % len(refused)
+                if refused else "")
+    return "**%.2f ± %.2f**%s" % (mse["mean"], mse["std"], left_out)
 
 
 def recipe_training_lines(b, run, cfg, ev, checkpoint):
@@ -210,11 +215,12 @@ HEADER = """# Shipped models
 Twelve models, a float32 and an int8 file for each of the six bodies.
 **Five bodies'** were trained without labels (`./rbd reproduce --body
 NAME`, sections below): the prism, the cube, the non-uniform cube and
-CloudSat by the chart recipe (the prism with a relabel round after it),
+CloudSat by the chart recipe (the prism and the cube with a relabel round
+after it),
 the non-uniform prism from the prism's first-round run (the two look
-alike). Their encoders find the attitude to a median of 4.5°, 6.6°,
+alike). Their encoders find the attitude to a median of 4.5°, 4.9°,
 5.6°, 6.3° and 4.0° on the test split, and their J is within 0.8 %,
-0.2 %, 1.6 %, 0.4 % and 1.1 % of the truth; docs/RESULTS.md ("The
+0.5 %, 1.6 %, 0.4 % and 1.1 % of the truth; docs/RESULTS.md ("The
 learned models") scores them in the flight runtime. **CALIPSO's** was
 trained by the paper's recipe on the CPU with a small budget (one epoch):
 it has learned colour, position and coarse motion, not the attitude, and
@@ -247,9 +253,11 @@ minutes):
 ./rbd reproduce --body prism --so3-only --lr-inertia 0   # the chart recipe: runs/prism-chart, runs/prism-so3-chart,
                                                          # then the relabel round: runs/prism-relabel, runs/prism-so3-relabel{-encoder,}
 cp out/reproduce/prism-relabel.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to prism.*
-./rbd reproduce --body cube --so3-only                   # the chart recipe with J's own rate 1e-3: runs/cube-chart, runs/cube-so3-chart
-./rbd reproduce --body cube-nonuniform --so3-only        # the same: runs/cube-nonuniform-chart, runs/cube-nonuniform-so3-chart
-./rbd reproduce --body cloudsat --so3-only               # the same, its chart on chroma blurred by 2 px: runs/cloudsat-chart, runs/cloudsat-so3-chart
+./rbd reproduce --body cube --so3-only                   # the chart recipe with J's own rate 1e-3: runs/cube-chart, runs/cube-so3-chart,
+                                                         # then the relabel round, J from the first round's: runs/cube-relabel, runs/cube-so3-relabel{-encoder,}
+cp out/reproduce/cube-relabel.{f32.rbdm,int8.rbdm,report.json} models/    # renamed to cube.*
+./rbd reproduce --body cube-nonuniform --so3-only --no-relabel   # the chart recipe: runs/cube-nonuniform-chart, runs/cube-nonuniform-so3-chart
+./rbd reproduce --body cloudsat --so3-only --no-relabel  # the same, its chart on chroma blurred by 2 px: runs/cloudsat-chart, runs/cloudsat-so3-chart
 cp out/reproduce/NAME-chart.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to NAME.*
 ./rbd reproduce --body prism-nonuniform --so3-only       # from runs/prism-so3-chart: runs/prism-nonuniform-so3-from-prism
 cp out/reproduce/prism-nonuniform-from-prism.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to prism-nonuniform.*
