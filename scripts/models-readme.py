@@ -70,12 +70,12 @@ def recipe_text(cfg):
     if relabel:
         kept = os.path.join(os.path.dirname(cfg["chart"]["path"]), "model.f32.rbdm")  # the recipe's copy
         model = kept if os.path.exists(kept) else relabel["model"]
-        return ("the relabel round: `rbd-relabel` of the first round's `%s` (trajectories fitted through its "
+        return ("the relabel round: `rbd-relabel` of the model before it, `%s` (trajectories fitted through its "
                 "encodings, windows of %d frames), a new encoder and decoder trained against that chart in `%s`, "
                 "then this run from it with the schedule `%s`, %s, %s"
                 % (relpath(model), relabel["options"]["window"], relpath(cfg["init_from"]["run"]),
                    cfg["schedule"], j_rate,
-                   "J starting at the first round's J (`--init-inertia-from`), the J of the chart's latent frame"
+                   "J starting at that model's J (`--init-inertia-from`), the J of the chart's latent frame"
                    if cfg.get("init_inertia_from") else "J from the encoder run's random start"))
     if cfg.get("chart"):
         return ("the label-free chart recipe (`rbd-chart`, then `rbd-train --chart` with the schedule `%s`, %s)"
@@ -251,8 +251,8 @@ minutes):
 
 ```
 ./rbd reproduce --body prism --so3-only --lr-inertia 0   # the chart recipe: runs/prism-chart, runs/prism-so3-chart,
-                                                         # then the relabel round: runs/prism-relabel, runs/prism-so3-relabel{-encoder,}
-cp out/reproduce/prism-relabel.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to prism.*
+                                                         # then two relabel rounds: runs/prism-relabel{,2}, runs/prism-so3-relabel{,2}{-encoder,}
+cp out/reproduce/prism-relabel2.{f32.rbdm,int8.rbdm,report.json} models/  # renamed to prism.*
 ./rbd reproduce --body cube --so3-only                   # the chart recipe with J's own rate 1e-3: runs/cube-chart, runs/cube-so3-chart,
                                                          # then the relabel round, J from the first round's: runs/cube-relabel, runs/cube-so3-relabel{-encoder,}
 cp out/reproduce/cube-relabel.{f32.rbdm,int8.rbdm,report.json} models/    # renamed to cube.*
@@ -262,6 +262,10 @@ cp out/reproduce/NAME-chart.{f32.rbdm,int8.rbdm,report.json} models/   # renamed
 ./rbd reproduce --body prism-nonuniform --so3-only       # from runs/prism-so3-chart: runs/prism-nonuniform-so3-from-prism
 cp out/reproduce/prism-nonuniform-from-prism.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to prism-nonuniform.*
 ```
+The shipped prism's first relabel round (docs/experiments.md, E76) started
+J at the seed's random J, before the recipe started it at the model
+before's (`--init-inertia-from`, as its second round, E78, did), so that
+command's first relabel round is not the shipped one bit for bit.
 The recipe exports `checkpoint_best.pt` and `checkpoint_last.pt` and keeps
 the one whose int8 file predicts the validation split's images better from
 20 fitted frames (docs/training.md); the report's `checkpoint` says which.
