@@ -52,6 +52,14 @@ if(RBD_BUILD_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING AND NOT RBD_SANITIZE)
   endif()
 endif()
 
+# The ./rbd script's reproduce arguments and relabel rounds' names; it checks
+# them before it installs or builds anything, so the test needs neither.
+if(RBD_BUILD_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING AND NOT RBD_SANITIZE)
+  add_test(NAME rbd_reproduce_arguments
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/reproduce_arguments.sh ${PROJECT_SOURCE_DIR}/rbd)
+  set_tests_properties(rbd_reproduce_arguments PROPERTIES LABELS unit TIMEOUT 60)
+endif()
+
 # Bare metal has no GoogleTest: there the firmware image runs the golden
 # checks (firmware_examples/cortex_m_qemu).
 if(CMAKE_SYSTEM_NAME STREQUAL "Generic")

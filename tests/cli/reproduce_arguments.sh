@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# ./rbd reproduce checks its arguments before it installs or builds anything,
+# and names the runs of each relabel round (round 1 keeps the names that
+# earlier runs and docs use). Usage: reproduce_arguments.sh PATH/TO/rbd
+set -uo pipefail
+rbd="$1"
+failures=0
+fail() { echo "FAIL: $*" >&2; failures=$((failures + 1)); }
+
+# expect_refusal MESSAGE ARGS...: exit status 2 and MESSAGE on stderr.
+expect_refusal() {
+  local message="$1" err rc
+  shift
+  err=$("$rbd" reproduce "$@" 2>&1 >/dev/null)
+  rc=$?
+  [ "$rc" = 2 ] || fail "reproduce $*: exit status $rc, expected 2"
+  grep -qF -- "$message" <<<"$err" || fail "reproduce $*: stderr lacks '$message': $err"
+}
+expect_refusal "--relabel-rounds must be a number of rounds from 0 to 9 (got 'x')" --body prism --relabel-rounds x
+expect_refusal "--relabel-rounds must be a number of rounds from 0 to 9 (got '10')" --body prism --relabel-rounds 10
+expect_refusal "--relabel-rounds needs a value" --body prism --relabel-rounds
+expect_refusal "--body must be one of" --body nope --relabel-rounds 2
+expect_refusal "unknown argument '--relabel-round'" --body prism --relabel-round 2
+
+"$rbd" reproduce --help | grep -q -- "--relabel-rounds N" || fail "reproduce --help does not list --relabel-rounds"
+
+# The naming and the defaults, from the script's own definitions.
+eval "$(sed -n -e '/^relabel_round_name()/p' -e '/^relabel_rounds_default()/p' "$rbd")"
+declare -F relabel_round_name >/dev/null || fail "no relabel_round_name in $rbd"
+[ "$(relabel_round_name prism 1)" = prism-relabel ] || fail "round 1 of prism is not prism-relabel"
+[ "$(relabel_round_name cube-nonuniform 3)" = cube-nonuniform-relabel3 ] ||
+  fail "round 3 of cube-nonuniform is not cube-nonuniform-relabel3"
+for b in cube prism cube-nonuniform prism-nonuniform calipso cloudsat; do
+  [[ "$(relabel_rounds_default "$b")" =~ ^[0-9]$ ]] || fail "relabel_rounds_default $b is not a number of rounds"
+done
+
+[ "$failures" = 0 ] && echo "reproduce arguments: all checks passed"
+exit "$((failures > 0))"
