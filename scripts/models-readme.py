@@ -256,9 +256,11 @@ cp out/reproduce/prism-relabel2.{f32.rbdm,int8.rbdm,report.json} models/  # rena
 ./rbd reproduce --body cube --so3-only                   # the chart recipe with J's own rate 1e-3: runs/cube-chart, runs/cube-so3-chart,
                                                          # then the relabel round, J from the first round's: runs/cube-relabel, runs/cube-so3-relabel{-encoder,}
 cp out/reproduce/cube-relabel.{f32.rbdm,int8.rbdm,report.json} models/    # renamed to cube.*
-./rbd reproduce --body cube-nonuniform --so3-only --no-relabel   # the chart recipe: runs/cube-nonuniform-chart, runs/cube-nonuniform-so3-chart
-./rbd reproduce --body cloudsat --so3-only --no-relabel  # the same, its chart on chroma blurred by 2 px: runs/cloudsat-chart, runs/cloudsat-so3-chart
-cp out/reproduce/NAME-chart.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to NAME.*
+./rbd reproduce --body cube-nonuniform --so3-only        # the same: runs/cube-nonuniform-chart, runs/cube-nonuniform-so3-chart,
+                                                         # runs/cube-nonuniform-relabel, runs/cube-nonuniform-so3-relabel{-encoder,}
+cp out/reproduce/cube-nonuniform-relabel.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to cube-nonuniform.*
+./rbd reproduce --body cloudsat --so3-only --no-relabel  # the chart recipe, its chart on chroma blurred by 2 px: runs/cloudsat-chart, runs/cloudsat-so3-chart
+cp out/reproduce/cloudsat-chart.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to cloudsat.*
 ./rbd reproduce --body prism-nonuniform --so3-only       # from runs/prism-so3-chart: runs/prism-nonuniform-so3-from-prism
 cp out/reproduce/prism-nonuniform-from-prism.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to prism-nonuniform.*
 ```
