@@ -261,8 +261,9 @@ cp out/reproduce/cube-relabel.{f32.rbdm,int8.rbdm,report.json} models/    # rena
 cp out/reproduce/cube-nonuniform-relabel.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to cube-nonuniform.*
 ./rbd reproduce --body cloudsat --so3-only --no-relabel  # the chart recipe, its chart on chroma blurred by 2 px: runs/cloudsat-chart, runs/cloudsat-so3-chart
 cp out/reproduce/cloudsat-chart.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to cloudsat.*
-./rbd reproduce --body prism-nonuniform --so3-only       # from runs/prism-so3-chart: runs/prism-nonuniform-so3-from-prism
-cp out/reproduce/prism-nonuniform-from-prism.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to prism-nonuniform.*
+./rbd reproduce --body prism-nonuniform --so3-only       # from runs/prism-so3-chart: runs/prism-nonuniform-so3-from-prism,
+                                                         # then the relabel round: runs/prism-nonuniform-relabel, runs/prism-nonuniform-so3-relabel{-encoder,}
+cp out/reproduce/prism-nonuniform-relabel.{f32.rbdm,int8.rbdm,report.json} models/   # renamed to prism-nonuniform.*
 ```
 The shipped prism's first relabel round (docs/experiments.md, E76) started
 J at the seed's random J, before the recipe started it at the model
