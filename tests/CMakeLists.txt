@@ -50,11 +50,8 @@ if(RBD_BUILD_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING AND NOT RBD_SANITIZE)
   else()
     message(STATUS "rbd: clang-tidy-14, cppcheck or clang++-14 not found: no runtime_static_analysis test")
   endif()
-endif()
-
-# The ./rbd script's reproduce arguments and relabel rounds' names; it checks
-# them before it installs or builds anything, so the test needs neither.
-if(RBD_BUILD_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING AND NOT RBD_SANITIZE)
+  # The ./rbd script's reproduce arguments and relabel rounds' names; it checks
+  # them before it installs or builds anything, so the test needs neither.
   add_test(NAME rbd_reproduce_arguments
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/reproduce_arguments.sh ${PROJECT_SOURCE_DIR}/rbd)
   set_tests_properties(rbd_reproduce_arguments PROPERTIES LABELS unit TIMEOUT 60)

@@ -25,7 +25,7 @@ expect_refusal "unknown argument '--relabel-round'" --body prism --relabel-round
 "$rbd" reproduce --help | grep -q -- "--relabel-rounds N" || fail "reproduce --help does not list --relabel-rounds"
 
 # The naming and the defaults, from the script's own definitions.
-eval "$(sed -n -e '/^relabel_round_name()/p' -e '/^relabel_rounds_default()/p' "$rbd")"
+eval "$(sed -n -e '/^relabel_round_suffix()/p' -e '/^relabel_round_name()/p' -e '/^relabel_rounds_default()/p' "$rbd")"
 declare -F relabel_round_name >/dev/null || fail "no relabel_round_name in $rbd"
 [ "$(relabel_round_name prism 1)" = prism-relabel ] || fail "round 1 of prism is not prism-relabel"
 [ "$(relabel_round_name cube-nonuniform 3)" = cube-nonuniform-relabel3 ] ||
