@@ -19,6 +19,8 @@
 #include "memory.h"
 #include "model_builder.h"
 #include "progress.h"
+#include "dataset_frames.h"
+#include "range_search.h"
 #include "rbd/network.h"
 #include "rbd/predictor.h"
 #include "rbd/so3.h"
@@ -27,42 +29,7 @@
 
 namespace {
 namespace fs = std::filesystem;
-std::string fnv1a_files(const std::string& dir) {
-  std::uint64_t h = 0xcbf29ce484222325ull;
-  for (const char* f : {"meta.json", "images.npy", "quat.npy", "pi.npy", "omega.npy"}) {
-    std::ifstream in(dir + "/" + f, std::ios::binary);
-    std::vector<char> buf(1 << 20);
-    while (in) {
-      in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
-      for (std::streamsize i = 0; i < in.gcount(); ++i) {
-        h ^= static_cast<unsigned char>(buf[static_cast<std::size_t>(i)]);
-        h *= 0x100000001b3ull;
-      }
-    }
-  }
-  char out[32];
-  std::snprintf(out, sizeof out, "fnv1a64:%016llx", static_cast<unsigned long long>(h));
-  return out;
-}
-
-struct RuntimeModel {
-  std::vector<std::uint32_t> words;
-  rbd::Model model{};
-  std::vector<std::uint32_t> arena;
-  rbd::Predictor predictor;
-  explicit RuntimeModel(const std::string& bytes) : words((bytes.size() + 3) / 4) {
-    std::memcpy(words.data(), bytes.data(), bytes.size());
-    rbd::ModelCheck why{};
-    if (rbd::load_model(reinterpret_cast<const std::uint8_t*>(words.data()), bytes.size(), &model, &why) !=
-        rbd::Status::kOk) {
-      throw std::runtime_error(std::string("exported model does not verify: ") + why.reason);
-    }
-    arena.resize(rbd::required_arena_bytes(model) / 4 + 1);
-    if (predictor.init(model, arena.data(), arena.size() * 4) != rbd::Status::kOk) {
-      throw std::runtime_error("predictor init failed");
-    }
-  }
-};
+using rbd::exporter::RuntimeModel;
 
 Eigen::Matrix3d to_eigen(const rbd::Mat3& m) {
   Eigen::Matrix3d e;
@@ -75,37 +42,6 @@ double median(std::vector<double> v) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
-}
-
-// Mean pixel MSE of frames 2 .. horizon + 1 predicted by the runtime from
-// frames 0 and 1; none if the runtime refuses the pair (a degenerate
-// encoding, or a rate beyond the integrator's step: kRateOutOfRange).
-std::optional<double> runtime_rollout_mse(RuntimeModel& rt, const rbd::trainer::Dataset& data, std::int64_t k,
-                                          std::int64_t horizon) {
-  const std::size_t bytes = static_cast<std::size_t>(data.image_bytes());
-  rbd::EstimatedState s{};
-  if (rt.predictor.estimate_state(data.image(k, 0), data.image(k, 1), bytes, &s) != rbd::Status::kOk) {
-    return std::nullopt;
-  }
-  std::vector<rbd::RigidBodyState> future(static_cast<std::size_t>(horizon + 1));
-  if (rt.predictor.rollout(s.state(), static_cast<std::uint32_t>(horizon + 1), future.data(),
-                           static_cast<std::uint32_t>(horizon + 1)) != rbd::Status::kOk) {
-    return std::nullopt;
-  }
-  std::vector<std::uint8_t> img(bytes);
-  double sum = 0.0;
-  for (std::int64_t t = 2; t <= horizon + 1; ++t) {
-    (void)rt.predictor.decode(rbd::quat_to_matrix(future[static_cast<std::size_t>(t - 1)].inertial_q_body), img.data(),
-                              bytes);
-    const std::uint8_t* truth = data.image(k, t);
-    double e = 0.0;
-    for (std::size_t i = 0; i < bytes; ++i) {
-      const double d = (static_cast<double>(img[i]) - static_cast<double>(truth[i])) / 255.0;
-      e += d * d;
-    }
-    sum += e / static_cast<double>(bytes);
-  }
-  return sum / static_cast<double>(horizon);
 }
 
 }  // namespace
@@ -121,6 +57,7 @@ int main(int argc, char** argv) {
   int calib_frames = 512;
   std::string calib_method = "mse";
   double calib_percentile = 99.99;
+  std::string range_search = "output";
   int report_trajectories = 100;
   std::int64_t horizon = 30;
   int threads = 2;
@@ -135,6 +72,10 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"minmax", "percentile", "mse"}))->capture_default_str();
   app.add_option("--calib-percentile", calib_percentile, "with --calib-method percentile: the upper percentile kept")
       ->check(CLI::Range(50.0, 100.0))->capture_default_str();
+  app.add_option("--range-search", range_search,
+                 "after the calibration: none, or output (tensor by tensor, keep the ranges that bring the int8 "
+                 "networks' outputs closest to float32's on the calibration frames; docs/model-format.md)")
+      ->check(CLI::IsMember({"none", "output"}))->capture_default_str();
   app.add_option("--report-trajectories", report_trajectories, "test trajectories scored in the report")
       ->check(CLI::Range(1, 100000))->capture_default_str();
   app.add_option("--horizon", horizon, "predicted frames scored (frames 2 .. horizon + 1)")->capture_default_str();
@@ -173,23 +114,26 @@ int main(int argc, char** argv) {
     spec.substeps = static_cast<std::uint32_t>(cfg.substeps);
     spec.body = data.meta().body;
     spec.dataset = fs::proximate(cfg.data_dir).string();  // relative to the working directory where possible
-    spec.dataset_hash = fnv1a_files(cfg.data_dir);
+    spec.dataset_hash = rbd::exporter::dataset_fnv1a(cfg.data_dir);
     spec.run = fs::path(run_dir).filename().string();
     spec.checkpoint = checkpoint;
     const std::string f32 = rbd::exporter::build_f32_model(spec);
 
-    // Calibration frames: spread evenly over the training trajectories and times.
-    std::vector<std::vector<std::uint8_t>> calib;
+    const std::vector<std::vector<std::uint8_t>> calib = rbd::exporter::calibration_frames(data, split, calib_frames);
     const std::size_t bytes = static_cast<std::size_t>(data.image_bytes());
-    for (int i = 0; i < calib_frames; ++i) {
-      const std::int64_t k = split.train[static_cast<std::size_t>(i) % split.train.size()];
-      const std::int64_t t = (static_cast<std::int64_t>(i) * 7) % data.frames();
-      calib.emplace_back(data.image(k, t), data.image(k, t) + bytes);
-    }
     rbd::exporter::CalibrationOptions calib_options;
     calib_options.method = rbd::exporter::parse_calibration_method(calib_method);
     calib_options.percentile = calib_percentile;
-    const rbd::exporter::Calibration cal = rbd::exporter::calibrate(f32, calib, calib_options);
+    rbd::exporter::Calibration cal = rbd::exporter::calibrate(f32, calib, calib_options);
+    nlohmann::json search_report = {{"method", range_search}};
+    if (range_search == "output") {
+      const rbd::exporter::RangeSearchResult r = rbd::exporter::search_ranges(spec, f32, calib, &cal);
+      search_report.update({{"frames", r.frames}, {"evaluations", r.evaluations}, {"changes_kept", r.changed},
+                            {"encoder_capped_chordal_sq", {{"before", r.encoder_before}, {"after", r.encoder_after}}},
+                            {"decoder_pixel_mse", {{"before", r.decoder_before}, {"after", r.decoder_after}}}});
+      std::printf("range search: encoder cost %.4g -> %.4g, decoder pixel MSE %.4g -> %.4g (%zu evaluations)\n",
+                  r.encoder_before, r.encoder_after, r.decoder_before, r.decoder_after, r.evaluations);
+    }
     const std::string i8 = rbd::exporter::build_int8_model(spec, cal);
 
     // Report on test trajectories.
@@ -227,8 +171,8 @@ int main(int argc, char** argv) {
         for (std::int64_t i = 0; i < ref.numel(); ++i) max_decoder_diff = std::max(max_decoder_diff, std::fabs(static_cast<double>(y[i] - r[i])));
       }
       // Both files are scored on the trajectories that both predict.
-      const std::optional<double> e32 = runtime_rollout_mse(rt32, data, k, horizon);
-      const std::optional<double> e8 = runtime_rollout_mse(rt8, data, k, horizon);
+      const std::optional<double> e32 = rbd::exporter::runtime_rollout_mse(rt32, data, k, horizon);
+      const std::optional<double> e8 = rbd::exporter::runtime_rollout_mse(rt8, data, k, horizon);
       refused32 += !e32;
       refused8 += !e8;
       if (e32 && e8) {
@@ -238,15 +182,8 @@ int main(int argc, char** argv) {
       bar.update(j + 1);
     }
     bar.finish();
-    auto mean_std = [](const std::vector<double>& v) {
-      double m = 0.0, s = 0.0;
-      if (v.empty()) return std::pair{m, s};
-      for (double x : v) m += x / static_cast<double>(v.size());
-      for (double x : v) s += (x - m) * (x - m) / static_cast<double>(v.size());
-      return std::pair{m, std::sqrt(s)};
-    };
-    const auto [m32, s32] = mean_std(mse32);
-    const auto [m8, s8] = mean_std(mse8);
+    const auto [m32, s32] = rbd::exporter::mean_std(mse32);
+    const auto [m8, s8] = rbd::exporter::mean_std(mse8);
     nlohmann::json report;
     report["run"] = fs::proximate(run_dir).string();
     report["checkpoint"] = checkpoint;
@@ -255,7 +192,8 @@ int main(int argc, char** argv) {
     report["files"] = {{"f32", out + ".f32.rbdm"}, {"int8", out + ".int8.rbdm"}, {"f32_bytes", f32.size()},
                        {"int8_bytes", i8.size()}, {"int8_over_f32", static_cast<double>(i8.size()) / static_cast<double>(f32.size())}};
     report["arena_bytes"] = {{"f32", rbd::required_arena_bytes(rt32.model)}, {"int8", rbd::required_arena_bytes(rt8.model)}};
-    report["calibration"] = {{"frames", cal.frames}, {"method", rbd::exporter::describe(calib_options)}};
+    report["calibration"] = {{"frames", cal.frames}, {"method", rbd::exporter::describe(calib_options)},
+                             {"range_search", search_report}};
     report["libtorch_vs_runtime_f32"] = {{"max_abs_R_entry_difference", max_R_diff},
                                          {"max_abs_decoder_output_difference", max_decoder_diff}};
     report["int8_vs_f32_latent_attitude_deg"] = {{"median", median(angle_deg)},

@@ -54,6 +54,9 @@ Common build_common(fb::FlatBufferBuilder& b, const ModelSpec& s, const char* nu
       j_inv[static_cast<std::size_t>(3 * r + c)] = static_cast<float>(0.5 * (J_inv(r, c) + J_inv(c, r)));
     }
   }
+  if (s.stored_J_inv) {
+    j_inv.assign(s.stored_J_inv->begin(), s.stored_J_inv->end());
+  }
   Common c;
   c.image = schema::CreateImageSpec(b, s.image_height, s.image_width, s.image_channels, 1.0f / 255.0f, 0.0f);
   c.dynamics = schema::CreateDynamics(b, b.CreateVector(j), b.CreateVector(j_inv), static_cast<float>(s.dt), s.substeps);

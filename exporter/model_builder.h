@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <optional>
@@ -73,6 +74,9 @@ struct ModelSpec {
   FloatNetwork encoder;
   std::optional<FloatNetwork> decoder;
   Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
+  // J^-1 as a file stores it (row-major), where the spec was read from one
+  // (model_reader.h); otherwise J^-1 is computed from J.
+  std::optional<std::array<float, 9>> stored_J_inv;
   double dt = 1e-3;
   std::uint32_t substeps = 1;
   std::uint32_t image_height = 28, image_width = 28, image_channels = 3;

@@ -10,6 +10,7 @@ evaluation and the quantisation report.
 
 Usage: scripts/models-readme.py > models/README.md
        scripts/models-readme.py --body B   (B's section only)
+       scripts/models-readme.py --update-quantisation B ...   (only B's quantisation table, from its report)
        scripts/models-readme.py --update B [B ...]
            (rewrites the header and B's sections of models/README.md in place,
            keeping the others: for a machine without the other bodies' runs)
@@ -166,9 +167,19 @@ def quantisation_lines(b, rep):
     out.append("|---|---|")
     out.append("| files, float32 / int8 | %s B / %s B (%.1f %%) |"
                % (format(f["f32_bytes"], ","), format(f["int8_bytes"], ","), 100 * f["int8_over_f32"]))
-    d = rep["libtorch_vs_runtime_f32"]
-    out.append("| LibTorch vs runtime float32, max \\|R\\| entry / decoder output difference | %.1e / %.1e |"
-               % (d["max_abs_R_entry_difference"], d["max_abs_decoder_output_difference"]))
+    d = rep.get("libtorch_vs_runtime_f32")
+    if d:
+        out.append("| LibTorch vs runtime float32, max \\|R\\| entry / decoder output difference | %.1e / %.1e |"
+                   % (d["max_abs_R_entry_difference"], d["max_abs_decoder_output_difference"]))
+    cal = rep.get("calibration", {})
+    search = cal.get("range_search", {})
+    if search.get("method") == "output":
+        enc, dec = search["encoder_capped_chordal_sq"], search["decoder_pixel_mse"]
+        out.append("| calibration: %s frames, range search (encoder cost / decoder pixel MSE, before → after) "
+                   "| %.2e → %.2e / %.2e → %.2e |" % (cal["frames"], enc["before"], enc["after"], dec["before"],
+                                                       dec["after"]))
+    if rep.get("requantised_from"):
+        out.append("| int8 file made by | `rbd-requantize` from `%s` |" % rep["requantised_from"]["model"])
     out.append("| int8 vs float32 latent attitude, median / max | %.3f° / %.2f° (%d frames) |"
                % (lat["median"], lat["max"], lat["frames"]))
     out.append("| 30-step pixel MSE ×1e3, runtime float32 / int8 | %.2f / %.2f (ratio %.3f) |"
@@ -177,6 +188,22 @@ def quantisation_lines(b, rep):
                % (format(rep["arena_bytes"]["f32"], ","), format(rep["arena_bytes"]["int8"], ",")))
     out.append("")
     return out
+
+
+def update_quantisation(bodies, path=os.path.join("models", "README.md")):
+    """Rewrites only the quantisation table of the named bodies' sections
+    from their reports (after rbd-requantize: the runs need not be here)."""
+    with open(path) as f:
+        text = f.read()
+    for b in bodies:
+        rep = load(os.path.join("models", "%s.report.json" % b))
+        head = "| quantisation report (`models/%s.report.json`" % b
+        start = text.index(head)
+        end = text.find("\n\n", start)
+        end = len(text) if end < 0 else end + 1
+        text = text[:start] + "\n".join(quantisation_lines(b, rep)[:-1]) + "\n" + text[end:]
+    with open(path, "w") as f:
+        f.write(text)
 
 
 def update(bodies, path=os.path.join("models", "README.md")):
@@ -200,8 +227,12 @@ def main():
     if len(sys.argv) >= 3 and sys.argv[1] == "--update" and all(b in BODIES for b in sys.argv[2:]):
         update(sys.argv[2:])
         return
+    if len(sys.argv) >= 3 and sys.argv[1] == "--update-quantisation" and all(b in BODIES for b in sys.argv[2:]):
+        update_quantisation(sys.argv[2:])
+        return
     if len(sys.argv) != 1:
-        sys.exit("usage: scripts/models-readme.py [--body B | --update B [B ...]], B one of %s" % "|".join(BODIES))
+        sys.exit("usage: scripts/models-readme.py [--body B | --update B [B ...] | --update-quantisation B [B ...]], "
+                 "B one of %s" % "|".join(BODIES))
     print(HEADER)
     for b in BODIES:
         try:

@@ -202,6 +202,9 @@ if(RBD_WITH_TORCH)
   target_link_libraries(export_test PRIVATE rbd::exporter_torch rbd::datagen)
   add_test(NAME plot_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/trainer/plot_cli_test.sh $<TARGET_FILE:rbd-plot>)
   set_tests_properties(plot_cli PROPERTIES LABELS unit)
+  add_test(NAME requantize_cli
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/requantize_cli.sh ${CMAKE_BINARY_DIR}/bin ${CMAKE_BINARY_DIR}/tests)
+  set_tests_properties(requantize_cli PROPERTIES LABELS unit)
 endif()
 
 # The documented runtime example compiles with the flight flags and runs.

@@ -1,6 +1,7 @@
 // Activation range selection of the int8 calibration (exporter/calibration.h):
 // the histogram's quantiles, the expected quantisation error after the
-// activation that follows a tensor, and the clips each method chooses.
+// activation that follows a tensor, the clips each method chooses, and the
+// output-error range search (exporter/range_search.h).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,6 +11,7 @@
 #include "calibration.h"
 #include "model_builder.h"
 #include "model_fixtures.h"
+#include "range_search.h"
 #include "rbd/model.h"
 
 namespace {
@@ -119,6 +121,78 @@ TEST(Calibration, HistogramMethodsNarrowLayerRangesOfARealNetwork) {
   EXPECT_GT(narrowed, 0);
   const std::string i8 = rbd::exporter::build_int8_model(spec, mse);
   const rbd_test::AlignedModel aligned(i8);
+  rbd::Model loaded{};
+  EXPECT_EQ(rbd::load_model(aligned.data(), aligned.size, &loaded), rbd::Status::kOk);
+}
+
+// The mean over frames of min(||R_int8 - R_f32||_F^2, 1), computed here
+// from the two files (not by the search's own code).
+double int8_vs_f32_chordal(const std::string& f32, const std::string& i8,
+                           const std::vector<std::vector<std::uint8_t>>& frames) {
+  rbd::exporter::RuntimeModel a(f32), b(i8);
+  double sum = 0.0;
+  for (const auto& img : frames) {
+    rbd::Mat3 Ra{}, Rb{};
+    EXPECT_EQ(a.predictor.encode(img.data(), img.size(), &Ra), rbd::Status::kOk);
+    if (b.predictor.encode(img.data(), img.size(), &Rb) != rbd::Status::kOk) {
+      sum += 1.0;
+      continue;
+    }
+    double e = 0.0;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) {
+        const double d = static_cast<double>(Ra.m[r][c]) - static_cast<double>(Rb.m[r][c]);
+        e += d * d;
+      }
+    sum += std::min(e, 1.0);
+  }
+  return sum / static_cast<double>(frames.size());
+}
+
+// The search brings the int8 encoder closer to float32 on its frames, by
+// its own measure and by one computed independently here; it never moves
+// the networks' inputs or the tensors the int8 file does not requantise
+// (pooling, up-sampling, the float latent), and the model loads.
+TEST(RangeSearch, BringsTheInt8EncoderCloserToFloatAndKeepsFixedTensors) {
+  const rbd::exporter::ModelSpec spec = rbd_test::paper_size_spec(3);
+  const std::string f32 = rbd::exporter::build_f32_model(spec);
+  const auto frames = calibration_frames();
+  CalibrationOptions o;
+  o.method = CalibrationMethod::kMse;
+  const rbd::exporter::Calibration mse = rbd::exporter::calibrate(f32, frames, o);
+  rbd::exporter::Calibration searched = mse;
+  rbd::exporter::RangeSearchOptions so;
+  so.show_progress = false;
+  so.sweeps = 1;
+  const rbd::exporter::RangeSearchResult r = rbd::exporter::search_ranges(spec, f32, frames, &searched, so);
+  EXPECT_EQ(r.frames, frames.size());
+  EXPECT_GT(r.changed, 0u);
+  EXPECT_LT(r.encoder_after, r.encoder_before);
+  EXPECT_LE(r.decoder_after, r.decoder_before);
+  const std::string before = rbd::exporter::build_int8_model(spec, mse);
+  const std::string after = rbd::exporter::build_int8_model(spec, searched);
+  const double cost_before = int8_vs_f32_chordal(f32, before, frames);
+  const double cost_after = int8_vs_f32_chordal(f32, after, frames);
+  EXPECT_NEAR(cost_before, r.encoder_before, 1e-12);
+  EXPECT_NEAR(cost_after, r.encoder_after, 1e-12);
+  EXPECT_LT(cost_after, cost_before);
+  const auto fixed = [](const rbd::exporter::FloatNetwork& net, std::size_t t, bool float_last) {
+    if (t == 0) return true;
+    const rbd::exporter::LayerType type = net.layers[t - 1].type;
+    return type == rbd::exporter::LayerType::kMaxPool2d || type == rbd::exporter::LayerType::kUpsample ||
+           (float_last && t == net.layers.size());
+  };
+  for (int n = 0; n < 2; ++n) {
+    const auto& net = n == 0 ? spec.encoder : *spec.decoder;
+    const auto& a = n == 0 ? mse.encoder : mse.decoder;
+    const auto& b = n == 0 ? searched.encoder : searched.decoder;
+    for (std::size_t t = 0; t < a.size(); ++t) {
+      if (!fixed(net, t, n == 0 && spec.float_latent)) continue;
+      EXPECT_EQ(a[t].min, b[t].min) << n << " " << t;
+      EXPECT_EQ(a[t].max, b[t].max) << n << " " << t;
+    }
+  }
+  const rbd_test::AlignedModel aligned(after);
   rbd::Model loaded{};
   EXPECT_EQ(rbd::load_model(aligned.data(), aligned.size, &loaded), rbd::Status::kOk);
 }

@@ -8,9 +8,11 @@
 #include <cstring>
 #include <iostream>
 #include <random>
+#include <regex>
 #include <vector>
 
 #include "model_builder.h"
+#include "model_reader.h"
 #include "model_fixtures.h"
 #include "rbd/limits.h"
 #include "rbd/model.h"
@@ -494,6 +496,37 @@ TEST(ModelFile, EachDefectHasItsOwnStatus) {
   conv0->mutable_shift()->Mutate(0, 20);
   conv0->mutable_multiplier()->Mutate(0, 5);
   EXPECT_EQ(load_status(q.data(), q.size), rbd::Status::kModelQuantisation);
+}
+
+// A file with its creation time blanked (two builds differ only there).
+std::string without_created_utc(const std::string& file) {
+  static const std::regex utc("[0-9]{4}-[0-9]{2}-[0-9]{2}T[0-9]{2}:[0-9]{2}:[0-9]{2}Z");
+  return std::regex_replace(file, utc, "YYYY-MM-DDTHH:MM:SSZ");
+}
+
+// rbd-requantize's reader: a float32 file reads back into the spec it was
+// built from, so that both files it builds again (float32, and int8 from
+// the same calibration) are the same bytes, J^-1 included; an int8 file is
+// refused.
+TEST(ModelFile, FloatFileReadsBackIntoItsSpec) {
+  ModelSpec spec = rbd_test::paper_size_spec(5);
+  spec.J << 0.31, -0.043, 0.017, -0.043, 0.87, 0.021, 0.017, 0.021, 1.0;  // not diagonal: J^-1 has 9 roundings
+  spec.dataset_hash = "fnv1a64:0123456789abcdef";
+  spec.checkpoint = "last";
+  const std::string f32 = build_f32_model(spec);
+  ModelSpec back = spec_from_f32_model(f32);
+  EXPECT_EQ(back.body, spec.body);
+  EXPECT_EQ(back.run, spec.run);
+  EXPECT_EQ(back.dataset_hash, spec.dataset_hash);
+  ASSERT_TRUE(back.decoder.has_value());
+  EXPECT_EQ(back.decoder->layers.size(), spec.decoder->layers.size());
+  back.notes = spec.notes;  // the notes are the caller's to write
+  EXPECT_EQ(without_created_utc(build_f32_model(back)), without_created_utc(f32));
+  const Calibration cal = calibrate(f32, calibration_frames());
+  const std::string i8 = build_int8_model(spec, cal);
+  EXPECT_EQ(without_created_utc(build_int8_model(back, cal)), without_created_utc(i8));
+  EXPECT_NE(without_created_utc(i8), i8) << "the blanking found the time stamp";
+  EXPECT_THROW(spec_from_f32_model(i8), std::invalid_argument);
 }
 
 TEST(Quantisation, MultiplierAndRanges) {

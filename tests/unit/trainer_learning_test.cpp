@@ -884,7 +884,7 @@ TEST_F(LearningRuns, InitInertiaFromAModelFileStartsJThereAndLearnsOn) {
   ASSERT_GE(source_curve.size(), 2u);
   const std::string model = root_ + "/source-model";
   const std::string command = std::string(RBD_EXPORT_EXE) + " --run " + source.out_dir + " --out " + model +
-                              " > " + root_ + "/source-export.log 2>&1";
+                              " --range-search none > " + root_ + "/source-export.log 2>&1";
   ASSERT_EQ(std::system(command.c_str()), 0) << command;
 
   tr::TrainOptions plain = short_run("plain", 5), started = short_run("started", 5);

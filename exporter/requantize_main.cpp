@@ -1,0 +1,162 @@
+// rbd-requantize: a float32 model file -> a new int8 file, calibrated on a
+// dataset's training frames, without the training checkpoint. For a model
+// whose run directory is gone, or to try another calibration on a shipped
+// float file; rbd-export does the same from a run.
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "atomic_output.h"
+#include "dataset_frames.h"
+#include "model_reader.h"
+#include "range_search.h"
+
+namespace {
+namespace fs = std::filesystem;
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path + ": cannot read");
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "Quantise a float32 model file to int8 again: calibrates the activation ranges on a dataset's training\n"
+      "frames in the flight runtime (as rbd-export does from a run), writes OUT.int8.rbdm and OUT.report.json\n"
+      "(rbd-export's report: calibration, range search, int8 vs float32 latent attitude and 30-step pixel MSE\n"
+      "on test trajectories). The networks, J, dt and provenance are the float file's."};
+  std::string model_path, data_dir, split_file, out, float_report, calib_method = "mse", range_search = "output";
+  int calib_frames = 512, report_trajectories = 50;
+  double calib_percentile = 99.99;
+  app.add_option("--model", model_path, "float32 model file (.f32.rbdm)")->required()->check(CLI::ExistingFile);
+  app.add_option("--data", data_dir, "dataset folder the model was trained on (its training frames calibrate)")
+      ->required()->check(CLI::ExistingDirectory);
+  app.add_option("--split-file", split_file,
+                 "the run's split.json; default: the trainer's default split of the dataset (seed 0)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--out", out, "output path prefix, e.g. models/cube")->required();
+  app.add_option("--calib-frames", calib_frames, "training frames for calibration")->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  app.add_option("--calib-method", calib_method, "activation ranges: minmax, percentile or mse (as rbd-export)")
+      ->check(CLI::IsMember({"minmax", "percentile", "mse"}))->capture_default_str();
+  app.add_option("--calib-percentile", calib_percentile, "with --calib-method percentile: the upper percentile kept")
+      ->check(CLI::Range(50.0, 100.0))->capture_default_str();
+  app.add_option("--range-search", range_search, "after the calibration: none or output (as rbd-export)")
+      ->check(CLI::IsMember({"none", "output"}))->capture_default_str();
+  app.add_option("--float-report", float_report,
+                 "the float file's rbd-export report: its LibTorch vs runtime float32 check (which needs the "
+                 "checkpoint) and its run's path are carried over")
+      ->check(CLI::ExistingFile);
+  app.add_option("--report-trajectories", report_trajectories, "test trajectories scored in the report")
+      ->check(CLI::Range(1, 100000))->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  try {
+    const auto start = std::chrono::steady_clock::now();
+    const std::string f32 = read_file(model_path);
+    rbd::exporter::ModelSpec spec = rbd::exporter::spec_from_f32_model(f32);
+    nlohmann::json earlier;  // the float file's earlier report, checked before the work
+    if (!float_report.empty()) {
+      earlier = nlohmann::json::parse(read_file(float_report));
+      if (earlier.at("files").at("f32_bytes").get<std::size_t>() != f32.size()) {
+        throw std::runtime_error(float_report + ": the report of another float file (f32_bytes differ)");
+      }
+    }
+    const rbd::trainer::Dataset data(data_dir);
+    const std::string hash = rbd::exporter::dataset_fnv1a(data_dir);
+    if (!spec.dataset_hash.empty() && hash != spec.dataset_hash) {
+      std::fprintf(stderr, "rbd-requantize: warning: %s (%s) is not the dataset the model records (%s, %s)\n",
+                   data_dir.c_str(), hash.c_str(), spec.dataset.c_str(), spec.dataset_hash.c_str());
+    }
+    const rbd::trainer::Split split = split_file.empty()
+                                          ? rbd::trainer::make_split(data.trajectories(), 0)
+                                          : rbd::trainer::split_from_json(nlohmann::json::parse(read_file(split_file)));
+    spec.notes = "int8, requantised from " + fs::path(model_path).filename().string();
+
+    rbd::exporter::CalibrationOptions options;
+    options.method = rbd::exporter::parse_calibration_method(calib_method);
+    options.percentile = calib_percentile;
+    const std::vector<std::vector<std::uint8_t>> calib = rbd::exporter::calibration_frames(data, split, calib_frames);
+    rbd::exporter::Calibration cal = rbd::exporter::calibrate(f32, calib, options);
+    nlohmann::json search = {{"method", range_search}};
+    if (range_search == "output") {
+      const rbd::exporter::RangeSearchResult r = rbd::exporter::search_ranges(spec, f32, calib, &cal);
+      search.update({{"frames", r.frames}, {"evaluations", r.evaluations}, {"changes_kept", r.changed},
+                     {"encoder_capped_chordal_sq", {{"before", r.encoder_before}, {"after", r.encoder_after}}},
+                     {"decoder_pixel_mse", {{"before", r.decoder_before}, {"after", r.decoder_after}}}});
+      std::printf("range search: encoder cost %.4g -> %.4g, decoder pixel MSE %.4g -> %.4g (%zu evaluations)\n",
+                  r.encoder_before, r.encoder_after, r.decoder_before, r.decoder_after, r.evaluations);
+    }
+    const std::string i8 = rbd::exporter::build_int8_model(spec, cal);
+
+    rbd::exporter::RuntimeModel rt32(f32), rt8(i8);
+    std::vector<std::int64_t> test = split.test;
+    test.resize(std::min<std::size_t>(test.size(), static_cast<std::size_t>(report_trajectories)));
+    const std::vector<double> angles = rbd::exporter::latent_difference_deg(rt32, rt8, data, test);
+    const double max_angle = angles.empty() ? 0.0 : *std::max_element(angles.begin(), angles.end());
+    const std::int64_t horizon = std::min<std::int64_t>(30, data.frames() - 2);
+    std::vector<double> mse32, mse8;
+    int refused32 = 0, refused8 = 0;
+    for (std::int64_t k : test) {
+      const std::optional<double> e32 = rbd::exporter::runtime_rollout_mse(rt32, data, k, horizon);
+      const std::optional<double> e8 = rbd::exporter::runtime_rollout_mse(rt8, data, k, horizon);
+      refused32 += !e32;
+      refused8 += !e8;
+      if (e32 && e8) {
+        mse32.push_back(1e3 * *e32);
+        mse8.push_back(1e3 * *e8);
+      }
+    }
+    const auto [m32, s32] = rbd::exporter::mean_std(mse32);
+    const auto [m8, s8] = rbd::exporter::mean_std(mse8);
+
+    nlohmann::json report;
+    report["run"] = spec.run;
+    report["checkpoint"] = spec.checkpoint;
+    report["dataset"] = fs::proximate(data_dir).string();
+    report["dataset_hash"] = hash;
+    report["requantised_from"] = {{"model", model_path}, {"split", split_file.empty() ? "default (seed 0)" : split_file}};
+    report["files"] = {{"f32", model_path}, {"int8", out + ".int8.rbdm"}, {"f32_bytes", f32.size()},
+                       {"int8_bytes", i8.size()},
+                       {"int8_over_f32", static_cast<double>(i8.size()) / static_cast<double>(f32.size())}};
+    report["arena_bytes"] = {{"f32", rbd::required_arena_bytes(rt32.model)}, {"int8", rbd::required_arena_bytes(rt8.model)}};
+    report["calibration"] = {{"frames", cal.frames}, {"method", rbd::exporter::describe(options)}, {"range_search", search}};
+    if (!earlier.is_null()) {
+      report["libtorch_vs_runtime_f32"] = earlier.at("libtorch_vs_runtime_f32");
+      report["run"] = earlier.value("run", spec.run);  // the run's path, where the file records its name only
+    }
+    report["int8_vs_f32_latent_attitude_deg"] = {{"median", median(angles)}, {"max", max_angle}, {"frames", angles.size()}};
+    report["pixel_mse_x1e3"] = {{"horizon", horizon}, {"trajectories", mse32.size()},
+                                {"refused_by_the_runtime", {{"f32", refused32}, {"int8", refused8}}},
+                                {"f32", {{"mean", m32}, {"std", s32}}}, {"int8", {{"mean", m8}, {"std", s8}}},
+                                {"int8_over_f32", m32 > 0 ? m8 / m32 : 0.0}};
+    report["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (!fs::path(out).parent_path().empty()) fs::create_directories(fs::path(out).parent_path());
+    rbd::host::write_file_atomic(out + ".int8.rbdm", i8);
+    rbd::host::write_file_atomic(out + ".report.json", report.dump(2) + "\n");
+    std::printf("wrote %s.int8.rbdm (%zu bytes), %s.report.json\n", out.c_str(), i8.size(), out.c_str());
+    std::printf("int8 vs float32 latent attitude: median %.3f deg, max %.3f deg over %zu test frames\n", median(angles),
+                max_angle, angles.size());
+    std::printf("%lld-step pixel MSE x1e3 on %zu test trajectories (runtime, two frames): float32 %.3f, int8 %.3f\n",
+                static_cast<long long>(horizon), mse32.size(), m32, m8);
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "rbd-requantize: %s\n", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# rbd-requantize as a user runs it: a float32 file and a dataset in, an int8
+# file that verifies and rbd-export's report out; the range search lowers
+# its own cost; int8 input and missing arguments are refused.
+#   requantize_cli.sh BIN_DIR TESTS_BIN_DIR
+set -u
+BIN="$1"; TBIN="$2"
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+fail() { echo "FAIL: $*"; exit 1; }
+
+"$TBIN/make_test_models" "$work" >/dev/null || fail "make_test_models"
+"$BIN/rbd-datagen" --body prism --n 12 --steps 8 --out "$work/data" >/dev/null 2>&1 || fail "datagen"
+
+out=$("$BIN/rbd-requantize" --model "$work/test.f32.rbdm" --data "$work/data" --out "$work/rq" \
+  --calib-frames 16 --report-trajectories 3 2>&1) || fail "requantize: $out"
+"$BIN/rbd-inspect" "$work/rq.int8.rbdm" | grep -q "valid rbd model, format version 1, int8" || fail "int8 file does not verify"
+"$BIN/rbd-inspect" "$work/rq.int8.rbdm" | grep -q "notes: int8, requantised from test.f32.rbdm" || fail "notes"
+python3 - "$work/rq.report.json" <<'P' || fail "report: $(cat "$work/rq.report.json")"
+import json, sys
+r = json.load(open(sys.argv[1]))
+s = r["calibration"]["range_search"]
+assert s["method"] == "output" and s["evaluations"] > 0, s
+assert s["encoder_capped_chordal_sq"]["after"] <= s["encoder_capped_chordal_sq"]["before"], s
+assert s["decoder_pixel_mse"]["after"] <= s["decoder_pixel_mse"]["before"], s
+assert r["calibration"]["frames"] == 16, r["calibration"]
+assert r["pixel_mse_x1e3"]["trajectories"] + r["pixel_mse_x1e3"]["refused_by_the_runtime"]["int8"] >= 1, r
+assert r["int8_vs_f32_latent_attitude_deg"]["frames"] > 0, r
+assert r["files"]["int8_bytes"] > 0 and "libtorch_vs_runtime_f32" not in r, r
+P
+
+# Without the search: the same report format, no search figures.
+"$BIN/rbd-requantize" --model "$work/test.f32.rbdm" --data "$work/data" --out "$work/plain" --calib-frames 16 \
+  --report-trajectories 3 --range-search none >/dev/null 2>&1 || fail "requantize --range-search none"
+python3 -c 'import json,sys; s=json.load(open(sys.argv[1]))["calibration"]["range_search"]; assert s == {"method": "none"}, s' \
+  "$work/plain.report.json" || fail "report without the search"
+
+# --float-report carries the earlier report's LibTorch check and run path
+# over, and refuses the report of another float file.
+n=$(stat -c %s "$work/test.f32.rbdm")
+echo "{\"files\": {\"f32_bytes\": $n}, \"run\": \"runs/source\", \"libtorch_vs_runtime_f32\": {\"max_abs_R_entry_difference\": 1e-6}}" > "$work/earlier.json"
+"$BIN/rbd-requantize" --model "$work/test.f32.rbdm" --data "$work/data" --out "$work/carried" --calib-frames 16 \
+  --report-trajectories 3 --range-search none --float-report "$work/earlier.json" >/dev/null 2>&1 || fail "--float-report"
+python3 -c 'import json,sys; r=json.load(open(sys.argv[1])); assert r["run"] == "runs/source" and r["libtorch_vs_runtime_f32"]["max_abs_R_entry_difference"] == 1e-6, r' \
+  "$work/carried.report.json" || fail "carried fields"
+echo "{\"files\": {\"f32_bytes\": $((n + 4))}, \"libtorch_vs_runtime_f32\": {}}" > "$work/other.json"
+out=$("$BIN/rbd-requantize" --model "$work/test.f32.rbdm" --data "$work/data" --out "$work/x" --float-report "$work/other.json" 2>&1); rc=$?
+[ $rc -eq 1 ] && echo "$out" | grep -q "another float file" || fail "another file's report: rc=$rc: $out"
+
+# An int8 file is refused with the reason; so are missing arguments.
+out=$("$BIN/rbd-requantize" --model "$work/test.int8.rbdm" --data "$work/data" --out "$work/x" 2>&1); rc=$?
+[ $rc -eq 1 ] && echo "$out" | grep -q "not float32" || fail "int8 input: rc=$rc: $out"
+out=$("$BIN/rbd-requantize" --model "$work/test.f32.rbdm" --out "$work/x" 2>&1); rc=$?
+[ $rc -ne 0 ] && echo "$out" | grep -q -- "--data" || fail "missing --data: rc=$rc: $out"
+[ ! -e "$work/x.int8.rbdm" ] || fail "a refused run wrote a file"
+echo "rbd-requantize: ok"
