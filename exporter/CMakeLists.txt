@@ -10,7 +10,7 @@ target_compile_options(rbd_exporter_core PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall
 # The checkpoint reader needs the LibTorch trainer.
 if(RBD_WITH_TORCH AND TARGET rbd::trainer)
   find_package(CLI11 CONFIG REQUIRED)
-  add_library(rbd_exporter_torch STATIC torch_networks.cpp dataset_frames.cpp)
+  add_library(rbd_exporter_torch STATIC torch_networks.cpp quantisation_report.cpp)
   add_library(rbd::exporter_torch ALIAS rbd_exporter_torch)
   target_include_directories(rbd_exporter_torch PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(rbd_exporter_torch PUBLIC rbd::exporter_core rbd::trainer)

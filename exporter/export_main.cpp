@@ -19,7 +19,7 @@
 #include "memory.h"
 #include "model_builder.h"
 #include "progress.h"
-#include "dataset_frames.h"
+#include "quantisation_report.h"
 #include "range_search.h"
 #include "rbd/network.h"
 #include "rbd/predictor.h"
@@ -31,17 +31,41 @@ namespace {
 namespace fs = std::filesystem;
 using rbd::exporter::RuntimeModel;
 
-Eigen::Matrix3d to_eigen(const rbd::Mat3& m) {
-  Eigen::Matrix3d e;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) e(r, c) = static_cast<double>(m.m[r][c]);
-  return e;
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
+// The runtime's float32 file against LibTorch on every fifth frame of the
+// test trajectories: the encoder's rotation, and the decoder's output from
+// LibTorch's rotation.
+struct LibTorchCheck {
+  double max_R_entry = 0.0, max_decoder_output = 0.0;
+};
+LibTorchCheck check_runtime_f32(rbd::trainer::SequenceModel& model, RuntimeModel& rt32,
+                                const rbd::trainer::Dataset& data, const std::vector<std::int64_t>& trajectories) {
+  LibTorchCheck check;
+  const std::size_t bytes = static_cast<std::size_t>(data.image_bytes());
+  std::vector<float> buf0(rt32.model.decoder.buffer_elements[0] + 16), buf1(rt32.model.decoder.buffer_elements[1] + 16);
+  for (std::int64_t k : trajectories) {
+    const torch::Tensor frames = rbd::trainer::load_frames(data, {{k, 0}}, data.frames(), torch::kCPU)[0];
+    const torch::Tensor R_torch = model.encode(frames).contiguous();
+    const torch::Tensor img_torch = model.decode(R_torch).contiguous();
+    for (std::int64_t t = 0; t < data.frames(); t += 5) {
+      rbd::Mat3 R32{};
+      if (rt32.predictor.encode(data.image(k, t), bytes, &R32) != rbd::Status::kOk) continue;
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c)
+          check.max_R_entry =
+              std::max(check.max_R_entry, std::fabs(static_cast<double>(R32.m[r][c]) - R_torch[t][r][c].item<double>()));
+      for (int c = 0; c < 2; ++c)
+        for (int r = 0; r < 3; ++r) buf0[static_cast<std::size_t>(3 * c + r)] = R_torch[t][r][c].item<float>();
+      void* const buffers[2] = {buf0.data(), buf1.data()};
+      const void* outp = nullptr;
+      (void)rbd::run_network(rt32.model, rbd::NetworkId::kDecoder, buffers, &outp);
+      const float* y = static_cast<const float*>(outp);
+      const torch::Tensor ref = img_torch[t].flatten();
+      const float* expected = ref.data_ptr<float>();
+      for (std::int64_t i = 0; i < ref.numel(); ++i)
+        check.max_decoder_output = std::max(check.max_decoder_output, std::fabs(static_cast<double>(y[i] - expected[i])));
+    }
+  }
+  return check;
 }
 
 }  // namespace
@@ -120,7 +144,6 @@ int main(int argc, char** argv) {
     const std::string f32 = rbd::exporter::build_f32_model(spec);
 
     const std::vector<std::vector<std::uint8_t>> calib = rbd::exporter::calibration_frames(data, split, calib_frames);
-    const std::size_t bytes = static_cast<std::size_t>(data.image_bytes());
     rbd::exporter::CalibrationOptions calib_options;
     calib_options.method = rbd::exporter::parse_calibration_method(calib_method);
     calib_options.percentile = calib_percentile;
@@ -138,71 +161,20 @@ int main(int argc, char** argv) {
 
     // Report on test trajectories.
     RuntimeModel rt32(f32), rt8(i8);
-    const std::int64_t n_report = std::min<std::int64_t>(report_trajectories, static_cast<std::int64_t>(split.test.size()));
-    horizon = std::min<std::int64_t>(horizon, data.frames() - 2);
-    double max_R_diff = 0.0, max_decoder_diff = 0.0;
-    std::vector<double> angle_deg, mse32, mse8;
-    int refused32 = 0, refused8 = 0;
-    rbd::host::ProgressBar bar("report", n_report);
-    for (std::int64_t j = 0; j < n_report; ++j) {
-      const std::int64_t k = split.test[static_cast<std::size_t>(j)];
-      const torch::Tensor frames = rbd::trainer::load_frames(data, {{k, 0}}, data.frames(), torch::kCPU)[0];
-      const torch::Tensor R_torch = model->encode(frames).contiguous();
-      const torch::Tensor img_torch = model->decode(R_torch).contiguous();
-      for (std::int64_t t = 0; t < data.frames(); t += 5) {
-        rbd::Mat3 R32{}, R8{};
-        const rbd::Status s32 = rt32.predictor.encode(data.image(k, t), bytes, &R32);
-        const rbd::Status s8 = rt8.predictor.encode(data.image(k, t), bytes, &R8);
-        if (s32 != rbd::Status::kOk || s8 != rbd::Status::kOk) continue;
-        for (int r = 0; r < 3; ++r)
-          for (int c = 0; c < 3; ++c)
-            max_R_diff = std::max(max_R_diff, std::fabs(static_cast<double>(R32.m[r][c]) - R_torch[t][r][c].item<double>()));
-        angle_deg.push_back(Eigen::AngleAxisd(to_eigen(R32).transpose() * to_eigen(R8)).angle() * 180.0 / M_PI);
-        // Decoder, float: the runtime's network output against LibTorch's, from LibTorch's rotation.
-        std::vector<float> buf0(rt32.model.decoder.buffer_elements[0] + 16), buf1(rt32.model.decoder.buffer_elements[1] + 16);
-        for (int c = 0; c < 2; ++c)
-          for (int r = 0; r < 3; ++r) buf0[static_cast<std::size_t>(3 * c + r)] = R_torch[t][r][c].item<float>();
-        void* const buffers[2] = {buf0.data(), buf1.data()};
-        const void* outp = nullptr;
-        (void)rbd::run_network(rt32.model, rbd::NetworkId::kDecoder, buffers, &outp);
-        const float* y = static_cast<const float*>(outp);
-        const torch::Tensor ref = img_torch[t].flatten();
-        const float* r = ref.data_ptr<float>();
-        for (std::int64_t i = 0; i < ref.numel(); ++i) max_decoder_diff = std::max(max_decoder_diff, std::fabs(static_cast<double>(y[i] - r[i])));
-      }
-      // Both files are scored on the trajectories that both predict.
-      const std::optional<double> e32 = rbd::exporter::runtime_rollout_mse(rt32, data, k, horizon);
-      const std::optional<double> e8 = rbd::exporter::runtime_rollout_mse(rt8, data, k, horizon);
-      refused32 += !e32;
-      refused8 += !e8;
-      if (e32 && e8) {
-        mse32.push_back(1e3 * *e32);
-        mse8.push_back(1e3 * *e8);
-      }
-      bar.update(j + 1);
-    }
-    bar.finish();
-    const auto [m32, s32] = rbd::exporter::mean_std(mse32);
-    const auto [m8, s8] = rbd::exporter::mean_std(mse8);
+    std::vector<std::int64_t> test = split.test;
+    test.resize(std::min<std::size_t>(test.size(), static_cast<std::size_t>(report_trajectories)));
+    const LibTorchCheck check = check_runtime_f32(*model, rt32, data, test);
+    const rbd::exporter::Int8Comparison comparison = rbd::exporter::compare_int8_with_f32(rt32, rt8, data, test, horizon);
     nlohmann::json report;
     report["run"] = fs::proximate(run_dir).string();
     report["checkpoint"] = checkpoint;
     report["dataset"] = spec.dataset;
     report["dataset_hash"] = spec.dataset_hash;
-    report["files"] = {{"f32", out + ".f32.rbdm"}, {"int8", out + ".int8.rbdm"}, {"f32_bytes", f32.size()},
-                       {"int8_bytes", i8.size()}, {"int8_over_f32", static_cast<double>(i8.size()) / static_cast<double>(f32.size())}};
-    report["arena_bytes"] = {{"f32", rbd::required_arena_bytes(rt32.model)}, {"int8", rbd::required_arena_bytes(rt8.model)}};
+    rbd::exporter::add_int8_report(&report, out + ".f32.rbdm", out + ".int8.rbdm", rt32, rt8, comparison);
     report["calibration"] = {{"frames", cal.frames}, {"method", rbd::exporter::describe(calib_options)},
                              {"range_search", search_report}};
-    report["libtorch_vs_runtime_f32"] = {{"max_abs_R_entry_difference", max_R_diff},
-                                         {"max_abs_decoder_output_difference", max_decoder_diff}};
-    report["int8_vs_f32_latent_attitude_deg"] = {{"median", median(angle_deg)},
-                                                 {"max", angle_deg.empty() ? 0.0 : *std::max_element(angle_deg.begin(), angle_deg.end())},
-                                                 {"frames", angle_deg.size()}};
-    report["pixel_mse_x1e3"] = {{"horizon", horizon}, {"trajectories", mse32.size()},
-                                {"refused_by_the_runtime", {{"f32", refused32}, {"int8", refused8}}},
-                                {"f32", {{"mean", m32}, {"std", s32}}}, {"int8", {{"mean", m8}, {"std", s8}}},
-                                {"int8_over_f32", m32 > 0 ? m8 / m32 : 0.0}};
+    report["libtorch_vs_runtime_f32"] = {{"max_abs_R_entry_difference", check.max_R_entry},
+                                         {"max_abs_decoder_output_difference", check.max_decoder_output}};
     report["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (!fs::path(out).parent_path().empty()) fs::create_directories(fs::path(out).parent_path());
     rbd::host::write_file_atomic(out + ".f32.rbdm", f32);
@@ -210,16 +182,9 @@ int main(int argc, char** argv) {
     rbd::host::write_file_atomic(out + ".report.json", report.dump(2) + "\n");
     std::printf("wrote %s.f32.rbdm (%zu bytes), %s.int8.rbdm (%zu bytes, %.1f%%), %s.report.json\n", out.c_str(), f32.size(),
                 out.c_str(), i8.size(), 100.0 * static_cast<double>(i8.size()) / static_cast<double>(f32.size()), out.c_str());
-    std::printf("LibTorch vs runtime float32: max |R| difference %.2e, max decoder output difference %.2e\n", max_R_diff,
-                max_decoder_diff);
-    std::printf("int8 vs float32 latent attitude: median %.3f deg, max %.3f deg over %zu test frames\n",
-                median(angle_deg), report["int8_vs_f32_latent_attitude_deg"]["max"].get<double>(), angle_deg.size());
-    std::printf("%lld-step pixel MSE x1e3 on %zu test trajectories (runtime): float32 %.3f +- %.3f, int8 %.3f +- %.3f\n",
-                static_cast<long long>(horizon), mse32.size(), m32, s32, m8, s8);
-    if (refused32 + refused8 > 0) {
-      std::printf("refused by the runtime (two-frame state or rollout), left out of both: float32 %d, int8 %d of %lld\n",
-                  refused32, refused8, static_cast<long long>(n_report));
-    }
+    std::printf("LibTorch vs runtime float32: max |R| difference %.2e, max decoder output difference %.2e\n",
+                check.max_R_entry, check.max_decoder_output);
+    rbd::exporter::print_int8_comparison(comparison);
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "rbd-export: %s\n", e.what());

@@ -12,7 +12,7 @@
 #include <sstream>
 
 #include "atomic_output.h"
-#include "dataset_frames.h"
+#include "quantisation_report.h"
 #include "model_reader.h"
 #include "range_search.h"
 
@@ -25,12 +25,6 @@ std::string read_file(const std::string& path) {
   std::ostringstream s;
   s << in.rdbuf();
   return s.str();
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
 }
 
 }  // namespace
@@ -107,23 +101,7 @@ int main(int argc, char** argv) {
     rbd::exporter::RuntimeModel rt32(f32), rt8(i8);
     std::vector<std::int64_t> test = split.test;
     test.resize(std::min<std::size_t>(test.size(), static_cast<std::size_t>(report_trajectories)));
-    const std::vector<double> angles = rbd::exporter::latent_difference_deg(rt32, rt8, data, test);
-    const double max_angle = angles.empty() ? 0.0 : *std::max_element(angles.begin(), angles.end());
-    const std::int64_t horizon = std::min<std::int64_t>(30, data.frames() - 2);
-    std::vector<double> mse32, mse8;
-    int refused32 = 0, refused8 = 0;
-    for (std::int64_t k : test) {
-      const std::optional<double> e32 = rbd::exporter::runtime_rollout_mse(rt32, data, k, horizon);
-      const std::optional<double> e8 = rbd::exporter::runtime_rollout_mse(rt8, data, k, horizon);
-      refused32 += !e32;
-      refused8 += !e8;
-      if (e32 && e8) {
-        mse32.push_back(1e3 * *e32);
-        mse8.push_back(1e3 * *e8);
-      }
-    }
-    const auto [m32, s32] = rbd::exporter::mean_std(mse32);
-    const auto [m8, s8] = rbd::exporter::mean_std(mse8);
+    const rbd::exporter::Int8Comparison comparison = rbd::exporter::compare_int8_with_f32(rt32, rt8, data, test, 30);
 
     nlohmann::json report;
     report["run"] = spec.run;
@@ -131,29 +109,18 @@ int main(int argc, char** argv) {
     report["dataset"] = fs::proximate(data_dir).string();
     report["dataset_hash"] = hash;
     report["requantised_from"] = {{"model", model_path}, {"split", split_file.empty() ? "default (seed 0)" : split_file}};
-    report["files"] = {{"f32", model_path}, {"int8", out + ".int8.rbdm"}, {"f32_bytes", f32.size()},
-                       {"int8_bytes", i8.size()},
-                       {"int8_over_f32", static_cast<double>(i8.size()) / static_cast<double>(f32.size())}};
-    report["arena_bytes"] = {{"f32", rbd::required_arena_bytes(rt32.model)}, {"int8", rbd::required_arena_bytes(rt8.model)}};
+    rbd::exporter::add_int8_report(&report, model_path, out + ".int8.rbdm", rt32, rt8, comparison);
     report["calibration"] = {{"frames", cal.frames}, {"method", rbd::exporter::describe(options)}, {"range_search", search}};
     if (!earlier.is_null()) {
       report["libtorch_vs_runtime_f32"] = earlier.at("libtorch_vs_runtime_f32");
       report["run"] = earlier.value("run", spec.run);  // the run's path, where the file records its name only
     }
-    report["int8_vs_f32_latent_attitude_deg"] = {{"median", median(angles)}, {"max", max_angle}, {"frames", angles.size()}};
-    report["pixel_mse_x1e3"] = {{"horizon", horizon}, {"trajectories", mse32.size()},
-                                {"refused_by_the_runtime", {{"f32", refused32}, {"int8", refused8}}},
-                                {"f32", {{"mean", m32}, {"std", s32}}}, {"int8", {{"mean", m8}, {"std", s8}}},
-                                {"int8_over_f32", m32 > 0 ? m8 / m32 : 0.0}};
     report["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (!fs::path(out).parent_path().empty()) fs::create_directories(fs::path(out).parent_path());
     rbd::host::write_file_atomic(out + ".int8.rbdm", i8);
     rbd::host::write_file_atomic(out + ".report.json", report.dump(2) + "\n");
     std::printf("wrote %s.int8.rbdm (%zu bytes), %s.report.json\n", out.c_str(), i8.size(), out.c_str());
-    std::printf("int8 vs float32 latent attitude: median %.3f deg, max %.3f deg over %zu test frames\n", median(angles),
-                max_angle, angles.size());
-    std::printf("%lld-step pixel MSE x1e3 on %zu test trajectories (runtime, two frames): float32 %.3f, int8 %.3f\n",
-                static_cast<long long>(horizon), mse32.size(), m32, m8);
+    rbd::exporter::print_int8_comparison(comparison);
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "rbd-requantize: %s\n", e.what());

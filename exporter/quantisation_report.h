@@ -1,10 +1,13 @@
-// Frames of a dataset for the exporter's calibration and reports.
+// The dataset side of rbd-export's and rbd-requantize's work: calibration
+// frames, the dataset's hash, and the quantisation report's comparison of
+// the int8 file with the float32 file in the flight runtime.
 #pragma once
 
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <optional>
-#include <utility>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "dataset.h"
@@ -34,7 +37,28 @@ std::vector<double> latent_difference_deg(RuntimeModel& a, RuntimeModel& b, cons
 std::optional<double> runtime_rollout_mse(RuntimeModel& rt, const rbd::trainer::Dataset& data, std::int64_t k,
                                           std::int64_t horizon);
 
-// Mean and population standard deviation (0, 0 for none).
+// Mean and population standard deviation (0, 0 for none); the median (the
+// upper one of an even count; 0 for none).
 std::pair<double, double> mean_std(const std::vector<double>& v);
+double median(std::vector<double> v);
+
+// The int8 file against the float32 file on test trajectories: the latent
+// attitude on every fifth frame, and the two-frame 30-step pixel MSE ×1e3 of
+// both, on the trajectories both predict.
+struct Int8Comparison {
+  std::vector<double> latent_deg;
+  std::vector<double> mse_f32, mse_int8;
+  int refused_f32 = 0, refused_int8 = 0;
+  std::int64_t horizon = 30;
+};
+Int8Comparison compare_int8_with_f32(RuntimeModel& f32, RuntimeModel& int8, const rbd::trainer::Dataset& data,
+                                     const std::vector<std::int64_t>& trajectories, std::int64_t horizon);
+
+// The report's "files", "arena_bytes", "int8_vs_f32_latent_attitude_deg"
+// and "pixel_mse_x1e3" entries, added to `report`.
+void add_int8_report(nlohmann::json* report, const std::string& f32_path, const std::string& int8_path,
+                     const RuntimeModel& f32, const RuntimeModel& int8, const Int8Comparison& c);
+// The two summary lines both tools print.
+void print_int8_comparison(const Int8Comparison& c);
 
 }  // namespace rbd::exporter

@@ -1,10 +1,12 @@
-#include "dataset_frames.h"
+#include "quantisation_report.h"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 
+#include "progress.h"
 #include "rbd/so3.h"
 
 namespace rbd::exporter {
@@ -98,6 +100,69 @@ std::pair<double, double> mean_std(const std::vector<double>& v) {
   for (double x : v) m += x / static_cast<double>(v.size());
   for (double x : v) s += (x - m) * (x - m) / static_cast<double>(v.size());
   return {m, std::sqrt(s)};
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+Int8Comparison compare_int8_with_f32(RuntimeModel& f32, RuntimeModel& int8, const rbd::trainer::Dataset& data,
+                                     const std::vector<std::int64_t>& trajectories, std::int64_t horizon) {
+  Int8Comparison c;
+  c.horizon = std::min<std::int64_t>(horizon, data.frames() - 2);
+  c.latent_deg = latent_difference_deg(f32, int8, data, trajectories);
+  rbd::host::ProgressBar bar("report", static_cast<std::int64_t>(trajectories.size()));
+  std::int64_t done = 0;
+  for (std::int64_t k : trajectories) {
+    const std::optional<double> e32 = runtime_rollout_mse(f32, data, k, c.horizon);
+    const std::optional<double> e8 = runtime_rollout_mse(int8, data, k, c.horizon);
+    c.refused_f32 += !e32;
+    c.refused_int8 += !e8;
+    if (e32 && e8) {
+      c.mse_f32.push_back(1e3 * *e32);
+      c.mse_int8.push_back(1e3 * *e8);
+    }
+    bar.update(++done);
+  }
+  bar.finish();
+  return c;
+}
+
+void add_int8_report(nlohmann::json* report, const std::string& f32_path, const std::string& int8_path,
+                     const RuntimeModel& f32, const RuntimeModel& int8, const Int8Comparison& c) {
+  const std::size_t f32_bytes = f32.model.file_bytes, int8_bytes = int8.model.file_bytes;
+  (*report)["files"] = {{"f32", f32_path}, {"int8", int8_path}, {"f32_bytes", f32_bytes}, {"int8_bytes", int8_bytes},
+                        {"int8_over_f32", static_cast<double>(int8_bytes) / static_cast<double>(f32_bytes)}};
+  (*report)["arena_bytes"] = {{"f32", rbd::required_arena_bytes(f32.model)},
+                              {"int8", rbd::required_arena_bytes(int8.model)}};
+  const double max_angle = c.latent_deg.empty() ? 0.0 : *std::max_element(c.latent_deg.begin(), c.latent_deg.end());
+  (*report)["int8_vs_f32_latent_attitude_deg"] = {
+      {"median", median(c.latent_deg)}, {"max", max_angle}, {"frames", c.latent_deg.size()}};
+  const auto [m32, s32] = mean_std(c.mse_f32);
+  const auto [m8, s8] = mean_std(c.mse_int8);
+  (*report)["pixel_mse_x1e3"] = {{"horizon", c.horizon},
+                                 {"trajectories", c.mse_f32.size()},
+                                 {"refused_by_the_runtime", {{"f32", c.refused_f32}, {"int8", c.refused_int8}}},
+                                 {"f32", {{"mean", m32}, {"std", s32}}},
+                                 {"int8", {{"mean", m8}, {"std", s8}}},
+                                 {"int8_over_f32", m32 > 0 ? m8 / m32 : 0.0}};
+}
+
+void print_int8_comparison(const Int8Comparison& c) {
+  const double max_angle = c.latent_deg.empty() ? 0.0 : *std::max_element(c.latent_deg.begin(), c.latent_deg.end());
+  std::printf("int8 vs float32 latent attitude: median %.3f deg, max %.3f deg over %zu test frames\n",
+              median(c.latent_deg), max_angle, c.latent_deg.size());
+  const auto [m32, s32] = mean_std(c.mse_f32);
+  const auto [m8, s8] = mean_std(c.mse_int8);
+  std::printf("%lld-step pixel MSE x1e3 on %zu test trajectories (runtime, from frames 0 and 1): float32 %.3f +- %.3f, "
+              "int8 %.3f +- %.3f\n",
+              static_cast<long long>(c.horizon), c.mse_f32.size(), m32, s32, m8, s8);
+  if (c.refused_f32 + c.refused_int8 > 0) {
+    std::printf("refused by the runtime (two-frame state or rollout), left out of both: float32 %d, int8 %d\n",
+                c.refused_f32, c.refused_int8);
+  }
 }
 
 }  // namespace rbd::exporter
