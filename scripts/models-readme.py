@@ -248,16 +248,16 @@ Twelve models, a float32 and an int8 file for each of the six bodies.
 NAME`, sections below): the prism, the cube, the non-uniform cube and
 CloudSat by the chart recipe, the prism and the cube with two relabel
 rounds after it and the non-uniform cube with one; the non-uniform prism
-from the prism's first-round run (the two look alike), with one relabel
-round. Each section gives its encoder's attitude error and its learned J
+from the prism's first-round run (the two look alike), with two relabel
+rounds. Each section gives its encoder's attitude error and its learned J
 against the truth; docs/RESULTS.md ("The learned models") scores the int8
 files in the flight runtime on fresh data. **CALIPSO's** was trained by
 the paper's recipe on the CPU with a small budget (one epoch): it has
 learned colour, position and coarse motion, not the attitude, and predicts
 blurred images (the chart recipe does not learn it yet: docs/experiments.md,
 E74a). Every int8 file is calibrated with the output-error range search
-(docs/model-format.md); the five whose float32 file did not change were
-re-quantised from it with `rbd-requantize` (experiments.md, E83).
+(docs/model-format.md); the four whose float32 file did not change since
+were re-quantised from it with `rbd-requantize` (experiments.md, E83).
 docs/RESULTS.md compares them with the baselines.
 Written by `scripts/models-readme.py` from the runs and the reports.
 
