@@ -15,7 +15,7 @@ RuntimeModel::RuntimeModel(const std::string& bytes) : words((bytes.size() + 3) 
   rbd::ModelCheck why{};
   if (rbd::load_model(reinterpret_cast<const std::uint8_t*>(words.data()), bytes.size(), &model, &why) !=
       rbd::Status::kOk) {
-    throw std::runtime_error(std::string("exported model does not verify: ") + why.reason);
+    throw std::runtime_error(std::string("the model file does not verify: ") + why.reason);
   }
   arena.resize(rbd::required_arena_bytes(model) / 4 + 1);
   if (predictor.init(model, arena.data(), arena.size() * 4) != rbd::Status::kOk) {

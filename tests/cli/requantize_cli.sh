@@ -50,6 +50,9 @@ out=$("$BIN/rbd-requantize" --model "$work/test.f32.rbdm" --data "$work/data" --
 # An int8 file is refused with the reason; so are missing arguments.
 out=$("$BIN/rbd-requantize" --model "$work/test.int8.rbdm" --data "$work/data" --out "$work/x" 2>&1); rc=$?
 [ $rc -eq 1 ] && echo "$out" | grep -q "not float32" || fail "int8 input: rc=$rc: $out"
+head -c 5000 "$work/test.f32.rbdm" > "$work/cut.f32.rbdm"
+out=$("$BIN/rbd-requantize" --model "$work/cut.f32.rbdm" --data "$work/data" --out "$work/x" 2>&1); rc=$?
+[ $rc -eq 1 ] && echo "$out" | grep -q "does not verify" || fail "truncated float file: rc=$rc: $out"
 out=$("$BIN/rbd-requantize" --model "$work/test.f32.rbdm" --out "$work/x" 2>&1); rc=$?
 [ $rc -ne 0 ] && echo "$out" | grep -q -- "--data" || fail "missing --data: rc=$rc: $out"
 [ ! -e "$work/x.int8.rbdm" ] || fail "a refused run wrote a file"
