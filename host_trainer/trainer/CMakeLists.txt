@@ -20,6 +20,7 @@ add_library(rbd_trainer STATIC
   schedule.cpp
   chart.cpp
   model_inertia.cpp
+  baseline.cpp
 )
 add_library(rbd::trainer ALIAS rbd_trainer)
 target_include_directories(rbd_trainer PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -46,3 +47,7 @@ target_compile_options(rbd-eval PRIVATE -Wall -Wextra -Werror)
 add_executable(rbd-chart chart_main.cpp)
 target_link_libraries(rbd-chart PRIVATE rbd::trainer CLI11::CLI11)
 target_compile_options(rbd-chart PRIVATE -Wall -Wextra -Werror)
+
+add_executable(rbd-baseline baseline_main.cpp)
+target_link_libraries(rbd-baseline PRIVATE rbd::trainer CLI11::CLI11)
+target_compile_options(rbd-baseline PRIVATE -Wall -Wextra -Werror)

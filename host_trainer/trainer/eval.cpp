@@ -71,12 +71,25 @@ std::vector<bool> scored_trajectories(const Tensor& pred, const LatentRollout* r
   return out;
 }
 
+// The latent rotations of the scored frames N .. N+H-1 (B, H, 3, 3) from the
+// encoded frames R_ae (B, N+H, 3, 3): from frames 0 and 1 (N = 2; `rollout`
+// gets the rollout, for scored_trajectories), or from the state seen over
+// frames 0 .. N-1 (SequenceModel::predict_observed).
+Tensor predict_scored(SequenceModel& model, const Tensor& R_ae, std::int64_t N, std::int64_t H, LatentRollout* rollout) {
+  if (N == 2) {
+    *rollout = model.predict(R_ae.select(1, 0), R_ae.select(1, 1), H + 1);  // t = 1 .. H+1
+    return rollout->inertial_R_body.narrow(1, 1, H);
+  }
+  return model.predict_observed(R_ae.narrow(1, 0, N), H);
+}
+
 }  // namespace
 
 EvalReport run_evaluation(const EvalOptions& o) {
   if (o.run_dir.empty()) throw std::runtime_error("--run is required");
   if (o.horizon < 1) throw std::runtime_error("--horizon must be >= 1");
   if (o.batch < 1) throw std::runtime_error("--batch must be >= 1");
+  if (o.observed < 2) throw std::runtime_error("--observe must be 2 (two frames) or a number of frames >= 3");
   if (o.checkpoint != "best" && o.checkpoint != "last") throw std::runtime_error("--checkpoint must be best or last");
   const torch::Device device = parse_device(o.device);
   if (o.threads > 0) torch::set_num_threads(o.threads);
@@ -89,9 +102,11 @@ EvalReport run_evaluation(const EvalOptions& o) {
       run_ds.at("dt").get<double>() != data.meta().dt) {
     throw std::runtime_error(data_dir + ": not the dataset the run was trained on (n, steps or dt differ)");
   }
-  const std::int64_t n_frames = o.horizon + 2;
+  const std::int64_t N = o.observed;  // frames seen; t = N .. N+H-1 scored
+  const std::int64_t n_frames = o.horizon + N;
   if (n_frames > data.frames()) {
-    throw std::runtime_error("--horizon " + std::to_string(o.horizon) + " needs " + std::to_string(n_frames) +
+    throw std::runtime_error("--observe " + std::to_string(N) + " and --horizon " + std::to_string(o.horizon) +
+                             " need " + std::to_string(n_frames) +
                              " frames per trajectory, the dataset has " + std::to_string(data.frames()));
   }
   std::ifstream split_in(o.run_dir + "/split.json");
@@ -107,6 +122,7 @@ EvalReport run_evaluation(const EvalOptions& o) {
   const bool is_hgn = config.model == ModelKind::kHgn;
   std::shared_ptr<SequenceModel> model;
   std::shared_ptr<HgnModel> hgn;
+  if (is_hgn && N != 2) throw std::runtime_error("--observe: an hgn run takes two frames (its encoder reads frames 0 and 1)");
   if (is_hgn) {
     hgn = load_hgn_model(config, checkpoint, device);
     hgn->eval();
@@ -121,14 +137,14 @@ EvalReport run_evaluation(const EvalOptions& o) {
   std::vector<std::int64_t> refused;                             // trajectories left out (scored_trajectories)
   std::vector<double> per_traj;                                  // mean over t of the MSE
   std::vector<std::vector<double>> per_step(static_cast<std::size_t>(H));
-  double ae_sum = 0.0;
+  double ae_sum = 0.0, hold_sum = 0.0;
   std::vector<Eigen::Matrix3d> latent_ae, truth_ae, latent_pred, truth_pred;
   std::vector<std::vector<std::vector<std::uint8_t>>> strip(3);
   std::vector<std::int64_t> strip_t;
   {
-    strip_t = {0, 1};
+    strip_t = {N - 2, N - 1};
     const std::int64_t shown = std::min<std::int64_t>(H, 14);
-    for (std::int64_t i = 0; i < shown; ++i) strip_t.push_back(2 + (shown == 1 ? 0 : i * (H - 1) / (shown - 1)));
+    for (std::int64_t i = 0; i < shown; ++i) strip_t.push_back(N + (shown == 1 ? 0 : i * (H - 1) / (shown - 1)));
   }
 
   rbd::host::ProgressBar bar("eval " + o.split, static_cast<std::int64_t>(trajectories.size()));
@@ -137,10 +153,11 @@ EvalReport run_evaluation(const EvalOptions& o) {
     std::vector<std::pair<std::int64_t, std::int64_t>> starts;
     for (std::size_t i = i0; i < i1; ++i) starts.emplace_back(trajectories[i], 0);
     const std::int64_t B = static_cast<std::int64_t>(starts.size());
-    const Tensor frames = load_frames(data, starts, n_frames, device);  // (B, H+2, 3, h, w)
-    const Tensor target = frames.narrow(1, 2, H);
-    Tensor pred;        // frames t = 2 .. H+1 (B, H, 3, 28, 28), clamped to [0,1]
-    Tensor third_row;   // strip: autoencoder (t = 0 .. H+1), or hgn's decoded t = 0, 1
+    const Tensor frames = load_frames(data, starts, n_frames, device);  // (B, N+H, 3, h, w)
+    const Tensor target = frames.narrow(1, N, H);
+    Tensor pred;        // frames t = N .. N+H-1 (B, H, 3, 28, 28), clamped to [0,1]
+    Tensor third_row;   // strip: autoencoder (t = 0 .. N+H-1), or hgn's decoded t = 0, 1
+    hold_sum += (frames.narrow(1, N - 1, 1) - target).pow(2).mean({2, 3, 4}).mean(1).sum().item<double>();
     std::vector<bool> scored;
     if (is_hgn) {
       // The rollout from the posterior mean given frames 0 and 1: t = 0 .. H+1, scored from t = 2.
@@ -150,13 +167,12 @@ EvalReport run_evaluation(const EvalOptions& o) {
       if (i0 == 0) third_row = rollout[0].narrow(0, 0, 2);
     } else {
       const Tensor R_ae = model->encode(frames.flatten(0, 1)).view({B, n_frames, 3, 3});
-      // Autoregressive rollout from the two given frames; t = 1 .. H+1, scored from t = 2.
-      const LatentRollout rollout = model->predict(R_ae.select(1, 0), R_ae.select(1, 1), H + 1);
-      const Tensor R_pred = rollout.inertial_R_body.narrow(1, 1, H);
+      LatentRollout rollout;
+      const Tensor R_pred = predict_scored(*model, R_ae, N, H, &rollout);
       pred = model->decode(R_pred.flatten(0, 1)).clamp(0.0, 1.0).view({B, H, 3, 28, 28});
-      scored = scored_trajectories(pred, &rollout, model->inertia(), sub_step);
+      scored = scored_trajectories(pred, N == 2 ? &rollout : nullptr, model->inertia(), sub_step);
       const Tensor recon =
-          model->decode(R_ae.narrow(1, 2, H).flatten(0, 1)).clamp(0.0, 1.0).view({B, H, 3, 28, 28});
+          model->decode(R_ae.narrow(1, N, H).flatten(0, 1)).clamp(0.0, 1.0).view({B, H, 3, 28, 28});
       ae_sum += (recon - target).pow(2).mean({2, 3, 4}).sum().item<double>();
       if (i0 == 0) third_row = model->decode(R_ae[0]);
       // Latent attitudes against the truth.
@@ -168,7 +184,7 @@ EvalReport run_evaluation(const EvalOptions& o) {
         for (std::int64_t t = 0; t < n_frames; ++t) {
           const Eigen::Matrix3d R = quat_to_matrix_d(data.inertial_q_body(k, t));
           truth_ae.push_back(R);
-          if (t >= 2 && scored[static_cast<std::size_t>(b)]) truth_pred.push_back(R);
+          if (t >= N && scored[static_cast<std::size_t>(b)]) truth_pred.push_back(R);
         }
         if (scored[static_cast<std::size_t>(b)]) latent_pred.insert(latent_pred.end(), pr.begin() + b * H, pr.begin() + (b + 1) * H);
       }
@@ -190,7 +206,7 @@ EvalReport run_evaluation(const EvalOptions& o) {
     if (i0 == 0) {  // image strip of the first trajectory
       for (std::int64_t t : strip_t) {
         strip[0].push_back(to_rgb8(frames[0][t]));
-        strip[1].push_back(t >= 2 ? to_rgb8(pred[0][t - 2]) : std::vector<std::uint8_t>());
+        strip[1].push_back(t >= N ? to_rgb8(pred[0][t - N]) : std::vector<std::uint8_t>());
         strip[2].push_back(t < third_row.size(0) ? to_rgb8(third_row[t]) : std::vector<std::uint8_t>());
       }
     }
@@ -206,6 +222,8 @@ EvalReport run_evaluation(const EvalOptions& o) {
   r.refused = refused;
   r.split = o.split;
   r.horizon = H;
+  r.observed = N;
+  r.hold_pixel_mse_x1e3_mean = 1e3 * hold_sum / static_cast<double>(trajectories.size());
   r.trajectories = static_cast<std::int64_t>(per_traj.size());
   mean_std(per_traj, &r.pixel_mse_x1e3_mean, &r.pixel_mse_x1e3_std);
   r.pixel_mse_x1e3_mean *= 1e3;
@@ -270,10 +288,11 @@ EvalReport run_evaluation(const EvalOptions& o) {
   }
 
   // Outputs.
-  r.out_dir = o.out_dir.empty() ? o.run_dir + "/eval-" + o.split + "-h" + std::to_string(H) : o.out_dir;
+  const std::string observed_tag = N == 2 ? std::string() : "-o" + std::to_string(N);
+  r.out_dir = o.out_dir.empty() ? o.run_dir + "/eval-" + o.split + observed_tag + "-h" + std::to_string(H) : o.out_dir;
   fs::create_directories(r.out_dir);
   std::vector<int> steps;
-  for (std::int64_t j = 0; j < H; ++j) steps.push_back(static_cast<int>(j + 2));
+  for (std::int64_t j = 0; j < H; ++j) steps.push_back(static_cast<int>(j + N));
   std::ostringstream csv;
   csv << "t,pixel_mse_x1e3_mean,pixel_mse_x1e3_std,latent_prediction_error_deg_mean\n";
   for (std::int64_t j = 0; j < H; ++j) {
@@ -298,6 +317,7 @@ EvalReport run_evaluation(const EvalOptions& o) {
   json report = {
       {"split", o.split},
       {"horizon", H},
+      {"observed_frames", N},
       {"trajectories", r.trajectories},
       {"trajectories_refused", r.refused},
       {"model", config.json.at("model")},
@@ -306,6 +326,7 @@ EvalReport run_evaluation(const EvalOptions& o) {
       {"data", data_dir},
       {"pixel_mse_x1e3", {{"mean", r.pixel_mse_x1e3_mean}, {"std", r.pixel_mse_x1e3_std}}},
       {"per_step_pixel_mse_x1e3", step_json},
+      {"hold_last_seen_pixel_mse_x1e3", r.hold_pixel_mse_x1e3_mean},
       {"autoencoder_pixel_mse_x1e3", autoencoder},
       {"principal_moments", moments},
       {"latent_attitude_error_deg", latent_error},
@@ -315,10 +336,12 @@ EvalReport run_evaluation(const EvalOptions& o) {
   rbd::host::write_file_atomic(r.out_dir + "/report.json", text);
   if (!o.json_path.empty()) rbd::host::write_file_atomic(o.json_path, text);
 
-  std::printf("rbd-eval: %s model, %s split, %lld trajectories, horizon %lld (frames 2..%lld from frames 0, 1)\n",
+  std::printf("rbd-eval: %s model, %s split, %lld trajectories, horizon %lld (frames %lld..%lld from frames 0..%lld)\n",
               config.json.at("model").get<std::string>().c_str(), o.split.c_str(),
-              static_cast<long long>(r.trajectories), static_cast<long long>(H), static_cast<long long>(H + 1));
+              static_cast<long long>(r.trajectories), static_cast<long long>(H), static_cast<long long>(N),
+              static_cast<long long>(N + H - 1), static_cast<long long>(N - 1));
   std::printf("  pixel MSE x1e3 (prediction):     %.3f +- %.3f\n", r.pixel_mse_x1e3_mean, r.pixel_mse_x1e3_std);
+  std::printf("  pixel MSE x1e3 (hold frame %lld):  %.3f\n", static_cast<long long>(N - 1), r.hold_pixel_mse_x1e3_mean);
   if (!r.refused.empty()) {
     std::printf("  left out, as the flight runtime refuses their rate (or not finite): %zu of %zu trajectories:",
                 r.refused.size(), trajectories.size());
@@ -329,7 +352,7 @@ EvalReport run_evaluation(const EvalOptions& o) {
     std::printf("  pixel MSE x1e3 (autoencoder):    %.3f\n", r.ae_pixel_mse_x1e3);
     std::printf("  latent attitude error (encoder): mean %.2f deg, median %.2f deg, max %.2f deg; prediction at t=%lld: %.2f deg\n",
                 r.latent_encoder_error_deg_mean, r.latent_encoder_error_deg_median, r.latent_encoder_error_deg_max,
-                static_cast<long long>(H + 1), r.latent_prediction_error_deg_mean.back());
+                static_cast<long long>(N + H - 1), r.latent_prediction_error_deg_mean.back());
     std::printf("  encoder median up to the half turns about J's principal axes: %.2f deg\n",
                 r.latent_encoder_error_deg_median_up_to_symmetry);
   } else {

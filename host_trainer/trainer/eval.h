@@ -1,5 +1,5 @@
 // Evaluation of a trained run (docs/evaluation.md): autoregressive
-// prediction from the first two frames of every trajectory of a split, pixel
+// prediction from the first two (or N) frames of every trajectory of a split, pixel
 // MSE per step and per trajectory, figures, the learned J against the true
 // one, and the latent attitude error (the last two and the autoencoder error
 // only for models with a rotation latent: not hgn). Torch-free interface.
@@ -15,10 +15,14 @@ namespace rbd::trainer {
 struct EvalOptions {
   std::string run_dir;
   std::string split = "test";        // train | val | test
-  std::int64_t horizon = 30;         // predicted frames scored: t = 2 .. horizon + 1
+  std::int64_t horizon = 30;         // predicted frames scored: t = observed .. observed + horizon - 1
+  // Frames seen per trajectory: 2, the paper's two-frame estimate, or N >= 3,
+  // the state seen over frames 0 .. N-1 (SequenceModel::predict_observed;
+  // not hgn).
+  std::int64_t observed = 2;
   std::string checkpoint = "best";   // best | last
   std::string json_path;             // optional extra copy of the report
-  std::string out_dir;               // default <run>/eval-<split>-h<horizon>
+  std::string out_dir;               // default <run>/eval-<split>-h<horizon> (-o<N>-h<horizon> with N >= 3)
   std::string data_dir;              // default: the run's dataset
   int threads = 0;
   std::string device = "cpu";
@@ -34,7 +38,10 @@ struct EvalReport {
   // runtime refuses its rate (kRateOutOfRange) or it is not finite.
   std::vector<std::int64_t> refused;
   double pixel_mse_x1e3_mean = 0.0, pixel_mse_x1e3_std = 0.0;
-  std::vector<double> per_step_mean_x1e3, per_step_std_x1e3;  // t = 2 .. horizon + 1
+  std::vector<double> per_step_mean_x1e3, per_step_std_x1e3;  // t = observed .. observed + horizon - 1
+  std::int64_t observed = 2;
+  // Holding the last seen frame (observed - 1) still, same trajectories.
+  double hold_pixel_mse_x1e3_mean = 0.0;
   bool has_latent = false;                                    // so3, lstm, node; false: hgn
   double ae_pixel_mse_x1e3 = 0.0;                             // reconstruction, same frames (has_latent)
   bool has_inertia = false;
@@ -45,7 +52,7 @@ struct EvalReport {
   // The median with each frame free to take a half turn about a principal
   // axis of the true J (alignment.h, align_attitudes_up_to_symmetry).
   double latent_encoder_error_deg_median_up_to_symmetry = 0.0;
-  std::vector<double> latent_prediction_error_deg_mean;       // t = 2 .. horizon + 1 (has_latent; else empty)
+  std::vector<double> latent_prediction_error_deg_mean;       // the scored steps (has_latent; else empty)
   std::string out_dir;
 };
 

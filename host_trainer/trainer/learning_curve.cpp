@@ -171,10 +171,10 @@ json CurveProbe::measure(SequenceModel* model, HgnModel* hgn) const {
     out[prefix + "_last_deg"] = mean_of(last_err);
   };
   add_prediction("att_pred", R_pred, frames_of(truth, B, n_frames, 2, H));
-  if (fit_frames_ > 0 && model->kind() == ModelKind::kSo3) {
-    // The same horizon after a state fitted to frames 0 .. N-1 (fit_state).
+  if (fit_frames_ > 0) {
+    // The same horizon after a state seen over frames 0 .. N-1 (so3: fit_state).
     const std::int64_t N = fit_frames_;
-    const Tensor R_fit = predict_after_fit(*model, R_all.narrow(1, 0, N), H);  // frames N .. N+H-1
+    const Tensor R_fit = model->predict_observed(R_all.narrow(1, 0, N), H);  // frames N .. N+H-1
     add_prediction("att_pred_fit", R_fit, frames_of(to_matrices(truth_), B, loaded, N, H));
     const Tensor pred_fit = model->decode(R_fit.flatten(0, 1).to(frames.dtype())).clamp(0.0, 1.0);
     out["pred_fit_mse_x1e3"] = 1e3 * (pred_fit.view({B, H, 3, frames.size(3), frames.size(4)}) - frames_.narrow(1, N, H)).pow(2).mean().item<double>();

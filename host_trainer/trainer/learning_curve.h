@@ -51,9 +51,10 @@ std::vector<Eigen::Matrix3d> to_matrices(const torch::Tensor& R);
 //   hold_mse_x1e3                    holding frame 1 (a reference, constant).
 //   att_pred_fit_{mean,last}_deg,    the same horizon, frames N .. N+horizon-1,
 //   pred_fit_mse_x1e3                predicted from the state fitted to frames
-//                                    0 .. N-1 (models.h fit_state), N =
-//                                    fit_observed_frames = kFitObservedFrames
-//                                    (so3, when the dataset has the frames);
+//                                    0 .. N-1 (models.h predict_observed; so3:
+//                                    fit_state), N = fit_observed_frames =
+//                                    kFitObservedFrames (when the dataset has
+//                                    the frames);
 //   hold_fit_mse_x1e3                holding frame N-1 over those frames.
 //   decoder_ceiling_mse_x1e3         decode(true attitude) vs the frames, for a
 //                                    supervised-decoder ceiling only (its latent

@@ -158,6 +158,12 @@ LatentRollout SequenceModel::predict(const Tensor& R0, const Tensor& R1, std::in
 
 namespace {
 
+void check_observed(const Tensor& R_obs, std::int64_t n_steps) {
+  TORCH_CHECK(R_obs.dim() == 4 && R_obs.size(1) >= 3 && R_obs.size(2) == 3 && R_obs.size(3) == 3,
+              "predict_observed: expected (B, N >= 3, 3, 3), got ", R_obs.sizes());
+  TORCH_CHECK(n_steps >= 1, "predict_observed: n_steps must be >= 1");
+}
+
 class So3Model : public SequenceModel {
  public:
   So3Model(double dt, std::int64_t substeps, std::int64_t encoder_width)
@@ -168,6 +174,9 @@ class So3Model : public SequenceModel {
   Tensor inertia() override { return inertia_->J(); }
   void fix_inertia(const Tensor& J) override { inertia_->fix(J); }
   void set_inertia(const Tensor& J) override { inertia_->set(J); }
+  Tensor predict_observed(const Tensor& R_obs, std::int64_t n_steps) override {
+    return predict_after_fit(*this, R_obs, n_steps);
+  }
 
  private:
   // The step dt_ s in s substeps_ RK4 steps: the same step length as s = 1.
@@ -214,6 +223,30 @@ class LstmModel : public SequenceModel {
     return {torch::stack(out, 1), {}};
   }
 
+  // Reads z_0 .. z_N-1 in one pass (the predictions it makes meanwhile are
+  // not used), then predicts z_N = z_N-1 + W h_N-1 and reads its own output.
+  Tensor predict_observed(const Tensor& R_obs, std::int64_t n_steps) override {
+    check_observed(R_obs, n_steps);
+    const std::int64_t B = R_obs.size(0), N = R_obs.size(1);
+    const Tensor zeros = torch::zeros({3, B, 50}, R_obs.options());
+    const Tensor z_obs = rotation_to_s2s2(R_obs).transpose(0, 1);  // (N, B, 6)
+    auto result = lstm_->forward(z_obs, std::tuple<Tensor, Tensor>{zeros, zeros});
+    Tensor h = std::get<0>(result).select(0, N - 1);
+    std::tuple<Tensor, Tensor> state = std::get<1>(result);
+    Tensor z = z_obs.select(0, N - 1);
+    std::vector<Tensor> out;
+    for (std::int64_t t = 0; t < n_steps; ++t) {
+      const Tensor R_next = s2s2_to_rotation(z + head_(h));
+      out.push_back(R_next);
+      if (t + 1 == n_steps) break;
+      z = rotation_to_s2s2(R_next);
+      result = lstm_->forward(z.unsqueeze(0), state);
+      h = std::get<0>(result).squeeze(0);
+      state = std::get<1>(result);
+    }
+    return torch::stack(out, 1);
+  }
+
  private:
   torch::nn::LSTM lstm_{nullptr};
   torch::nn::Linear head_{nullptr};
@@ -235,7 +268,24 @@ class NodeModel : public SequenceModel {
   // With stride s: w_0 = (z_1 - z_0) / s and s substeps_ RK4 steps per output.
   LatentRollout predict_frames(const Tensor& R0, const Tensor& R1, std::int64_t n_steps, std::int64_t stride) override {
     const Tensor z0 = rotation_to_s2s2(R0);
-    Tensor y = torch::cat({z0, (rotation_to_s2s2(R1) - z0) / static_cast<double>(stride)}, -1);
+    const Tensor y0 = torch::cat({z0, (rotation_to_s2s2(R1) - z0) / static_cast<double>(stride)}, -1);
+    return {torch::stack(flow(y0, n_steps, stride), 1), {}};
+  }
+
+  // The state at frame 0 fitted to the N encodings, then frames N .. N+n-1.
+  Tensor predict_observed(const Tensor& R_obs, std::int64_t n_steps) override {
+    check_observed(R_obs, n_steps);
+    const std::int64_t N = R_obs.size(1);
+    const std::vector<Tensor> frames = flow(fit_initial_state(R_obs), N - 1 + n_steps, 1);  // frames 1 .. N-1+n
+    return torch::stack(std::vector<Tensor>(frames.begin() + (N - 1), frames.end()), 1);
+  }
+
+ private:
+  Tensor f(const Tensor& y) { return fc3_(F::elu(fc2_(F::elu(fc1_(y))))); }
+
+  // The attitudes of frames 1 .. n_steps from the state y (B, 12) at frame
+  // 0, frames `stride` dt apart.
+  std::vector<Tensor> flow(Tensor y, std::int64_t n_steps, std::int64_t stride) {
     const double h = 1.0 / static_cast<double>(substeps_);
     std::vector<Tensor> out;
     for (std::int64_t t = 0; t < n_steps; ++t) {
@@ -248,11 +298,70 @@ class NodeModel : public SequenceModel {
       }
       out.push_back(s2s2_to_rotation(y.narrow(-1, 0, 6)));
     }
-    return {torch::stack(out, 1), {}};
+    return out;
   }
 
- private:
-  Tensor f(const Tensor& y) { return fc3_(F::elu(fc2_(F::elu(fc1_(y))))); }
+  // The residuals R(y)_i - R_obs,i of frames 0 .. N-1, (M, 9 N), for states
+  // y (M, 12) in double, under the network's weights in double (no gradient).
+  Tensor fit_residuals(const Tensor& y0, const Tensor& R_obs, const std::vector<Tensor>& w) const {
+    const auto f64 = [&w](const Tensor& y) {
+      return F::linear(F::elu(F::linear(F::elu(F::linear(y, w[0], w[1])), w[2], w[3])), w[4], w[5]);
+    };
+    const std::int64_t N = R_obs.size(1);
+    const double h = 1.0 / static_cast<double>(substeps_);
+    Tensor y = y0;
+    std::vector<Tensor> frames{s2s2_to_rotation(y.narrow(-1, 0, 6))};
+    for (std::int64_t t = 1; t < N; ++t) {
+      for (std::int64_t k = 0; k < substeps_; ++k) {
+        const Tensor k1 = f64(y);
+        const Tensor k2 = f64(y + 0.5 * h * k1);
+        const Tensor k3 = f64(y + 0.5 * h * k2);
+        const Tensor k4 = f64(y + h * k3);
+        y = y + (h / 6.0) * (((k1 + 2.0 * k2) + 2.0 * k3) + k4);
+      }
+      frames.push_back(s2s2_to_rotation(y.narrow(-1, 0, 6)));
+    }
+    return (torch::stack(frames, 1) - R_obs).flatten(1);
+  }
+
+  // The initial state (B, 12), detached, fitted by least squares to frames
+  // 0 .. N-1 as the so3 model's state is (fit_state): kNodeFitIterations
+  // Levenberg-Marquardt steps in double with a forward-difference Jacobian,
+  // from frame 0's latent and the chord's latent velocity to frame
+  // m = max(1, (N-1)/4); a step is kept only where it lowers the cost.
+  Tensor fit_initial_state(const Tensor& R_obs_in) {
+    torch::NoGradGuard no_grad;
+    const auto f64 = torch::kFloat64;
+    const Tensor R_obs = R_obs_in.detach().to(f64);
+    const std::vector<Tensor> w{fc1_->weight.to(f64), fc1_->bias.to(f64), fc2_->weight.to(f64),
+                                fc2_->bias.to(f64), fc3_->weight.to(f64), fc3_->bias.to(f64)};
+    const std::int64_t B = R_obs.size(0), N = R_obs.size(1), m = std::max<std::int64_t>(1, (N - 1) / 4);
+    const Tensor z = rotation_to_s2s2(R_obs);
+    Tensor y = torch::cat({z.select(1, 0), (z.select(1, m) - z.select(1, 0)) / static_cast<double>(m)}, -1);
+    Tensor r = fit_residuals(y, R_obs, w);
+    Tensor cost = r.pow(2).sum(1);
+    Tensor lambda = torch::full({B}, 1e-3, y.options());
+    const double eps = 1e-6;
+    const Tensor eye = torch::eye(12, y.options());
+    const Tensor R_rep = R_obs.unsqueeze(0).expand({12, B, N, 3, 3}).reshape({12 * B, N, 3, 3});
+    for (int it = 0; it < kNodeFitIterations; ++it) {
+      const Tensor shifted = (y.unsqueeze(0) + eps * eye.unsqueeze(1)).reshape({12 * B, 12});
+      const Tensor r_shifted = fit_residuals(shifted, R_rep, w).view({12, B, -1});
+      const Tensor jac = ((r_shifted - r.unsqueeze(0)) / eps).permute({1, 2, 0});  // (B, 9N, 12)
+      const Tensor A = torch::matmul(jac.transpose(1, 2), jac);
+      const Tensor g = torch::matmul(jac.transpose(1, 2), r.unsqueeze(2));
+      const Tensor damped = A + (lambda.view({B, 1, 1}) * torch::diag_embed(torch::diagonal(A, 0, 1, 2)) + 1e-12 * eye);
+      const Tensor y_new = y - torch::linalg::solve(damped, g, true).squeeze(2);
+      const Tensor r_new = fit_residuals(y_new, R_obs, w);
+      const Tensor cost_new = r_new.pow(2).sum(1);
+      const Tensor better = torch::isfinite(cost_new) & (cost_new < cost);
+      y = torch::where(better.unsqueeze(1), y_new, y);
+      r = torch::where(better.unsqueeze(1), r_new, r);
+      cost = torch::where(better, cost_new, cost);
+      lambda = torch::where(better, lambda * 0.3, lambda * 10.0);
+    }
+    return y.to(R_obs_in.dtype());
+  }
 
   torch::nn::Linear fc1_{nullptr}, fc2_{nullptr}, fc3_{nullptr};
 };

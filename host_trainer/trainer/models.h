@@ -103,6 +103,17 @@ class SequenceModel : public torch::nn::Module {
   // the lstm has no time step and takes s = 1 only).
   LatentRollout predict(const torch::Tensor& R0, const torch::Tensor& R1, std::int64_t n_steps,
                         std::int64_t stride = 1);
+  // From the encoded frames 0 .. N-1 (B, N, 3, 3), N >= 3, dt apart, the
+  // latent rotations of frames N .. N + n_steps - 1 (B, n_steps, 3, 3): the
+  // state seen over N frames (docs/evaluation.md, "Observed frames").
+  //   so3   the torque-free trajectory under J fitted to them
+  //         (predict_after_fit; no gradient);
+  //   lstm  reads the N encodings, then its own predictions (its warm-up);
+  //   node  its initial state fitted to the N encodings through its own flow
+  //         by least squares (kNodeFitIterations Levenberg-Marquardt steps on
+  //         the state alone, the network held), then its rollout, with
+  //         gradient to the network.
+  virtual torch::Tensor predict_observed(const torch::Tensor& R_obs, std::int64_t n_steps) = 0;
   // The learned J (so3) or an undefined tensor.
   virtual torch::Tensor inertia() { return {}; }
   // Fixes J (so3; InertiaImpl::fix); the baselines throw.
@@ -121,6 +132,10 @@ class SequenceModel : public torch::nn::Module {
   Encoder encoder_{nullptr};
   Decoder decoder_{nullptr};
 };
+
+// The node's state fit (predict_observed): Levenberg-Marquardt steps on the
+// 12 numbers of each trajectory's initial state, as fit_state's on the so3 model's.
+constexpr int kNodeFitIterations = 10;
 
 // so3, lstm or node; hgn is not a SequenceModel (hgn.h) and is refused.
 std::shared_ptr<SequenceModel> make_model(ModelKind kind, double dt, std::int64_t substeps,
