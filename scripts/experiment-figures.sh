@@ -124,3 +124,10 @@ cube_j=("E67-J-at-stage-rate=$CURVES/cube-e67-chart-recipe-22min.jsonl" "E68-J-a
 "$PLOT" --curves --metric att_pred_fit_mean_deg --x windows_seen --y-label "deg" \
   --title "cube: predicted from 20 frames, E67, E68" \
   --out "$OUT/cube-predicted-fit.png" "${cube_j[@]}"
+# The fifteenth round (E86): the baselines on the shipped prism's encoder, from 20 frames, against its J run.
+# E86d is E86a (60 minutes) continued to 120: the first hour of its curve is E86a's.
+baselines=("$(curve E78b-ours-J-run e78b-relabel2-inertia)" "$(curve E86a-d-LSTM e86d-lstm-on-so3-encoder-120min)"
+           "$(curve E86c-neural-ODE-lr2e-4 e86c-node-on-so3-encoder-lr2e-4)" "$(curve E86b-neural-ODE-lr1e-3 e86b-node-on-so3-encoder-lr1e-3)")
+"$PLOT" --curves --metric pred_fit_mse_x1e3 --x minutes --y-label "pixel MSE x1e-3, 30 frames after 20 seen" --log-y \
+  --title "prism, 20 frames seen: ours (J run) and baselines on its encoder" \
+  --out "$OUT/prism-baselines-20-frames.png" "${baselines[@]}"
