@@ -284,21 +284,28 @@ class NodeModel : public SequenceModel {
   Tensor f(const Tensor& y) { return fc3_(F::elu(fc2_(F::elu(fc1_(y))))); }
 
   // The attitudes of frames 1 .. n_steps from the state y (B, 12) at frame
-  // 0, frames `stride` dt apart.
-  std::vector<Tensor> flow(Tensor y, std::int64_t n_steps, std::int64_t stride) {
+  // 0 under the vector field `field`: classical RK4, `steps` steps of 1 /
+  // substeps_ per frame (time in units of dt).
+  template <class Field>
+  std::vector<Tensor> rk4_frames(const Field& field, Tensor y, std::int64_t n_steps, std::int64_t steps) const {
     const double h = 1.0 / static_cast<double>(substeps_);
     std::vector<Tensor> out;
     for (std::int64_t t = 0; t < n_steps; ++t) {
-      for (std::int64_t k = 0; k < substeps_ * stride; ++k) {
-        const Tensor k1 = f(y);
-        const Tensor k2 = f(y + 0.5 * h * k1);
-        const Tensor k3 = f(y + 0.5 * h * k2);
-        const Tensor k4 = f(y + h * k3);
+      for (std::int64_t k = 0; k < steps; ++k) {
+        const Tensor k1 = field(y);
+        const Tensor k2 = field(y + 0.5 * h * k1);
+        const Tensor k3 = field(y + 0.5 * h * k2);
+        const Tensor k4 = field(y + h * k3);
         y = y + (h / 6.0) * (((k1 + 2.0 * k2) + 2.0 * k3) + k4);
       }
       out.push_back(s2s2_to_rotation(y.narrow(-1, 0, 6)));
     }
     return out;
+  }
+
+  // Frames 1 .. n_steps under the network, frames `stride` dt apart.
+  std::vector<Tensor> flow(const Tensor& y, std::int64_t n_steps, std::int64_t stride) {
+    return rk4_frames([this](const Tensor& x) { return f(x); }, y, n_steps, substeps_ * stride);
   }
 
   // The residuals R(y)_i - R_obs,i of frames 0 .. N-1, (M, 9 N), for states
@@ -307,20 +314,8 @@ class NodeModel : public SequenceModel {
     const auto f64 = [&w](const Tensor& y) {
       return F::linear(F::elu(F::linear(F::elu(F::linear(y, w[0], w[1])), w[2], w[3])), w[4], w[5]);
     };
-    const std::int64_t N = R_obs.size(1);
-    const double h = 1.0 / static_cast<double>(substeps_);
-    Tensor y = y0;
-    std::vector<Tensor> frames{s2s2_to_rotation(y.narrow(-1, 0, 6))};
-    for (std::int64_t t = 1; t < N; ++t) {
-      for (std::int64_t k = 0; k < substeps_; ++k) {
-        const Tensor k1 = f64(y);
-        const Tensor k2 = f64(y + 0.5 * h * k1);
-        const Tensor k3 = f64(y + 0.5 * h * k2);
-        const Tensor k4 = f64(y + h * k3);
-        y = y + (h / 6.0) * (((k1 + 2.0 * k2) + 2.0 * k3) + k4);
-      }
-      frames.push_back(s2s2_to_rotation(y.narrow(-1, 0, 6)));
-    }
+    std::vector<Tensor> frames = rk4_frames(f64, y0, R_obs.size(1) - 1, substeps_);
+    frames.insert(frames.begin(), s2s2_to_rotation(y0.narrow(-1, 0, 6)));
     return (torch::stack(frames, 1) - R_obs).flatten(1);
   }
 
