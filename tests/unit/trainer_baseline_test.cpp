@@ -210,15 +210,22 @@ TEST_F(BaselineRuns, NoStoredStateReachesTheWeightsAndBadSourcesAreRefused) {
   const std::string data = root_ + "/data";
   rbd_test::write_tiny_dataset(data);
   const std::string source = so3_run(data, "so3");
-  // The same source with the dataset's stored attitudes replaced by others.
+  // The same source with the dataset's stored states (quat, pi, omega) and
+  // its true J replaced by others; the images stay.
   const std::string scrambled_data = root_ + "/scrambled", scrambled_source = root_ + "/so3-scrambled";
   fs::copy(data, scrambled_data);
-  fs::remove(scrambled_data + "/quat.npy");
   {
     rbd_test::TinyDataset other;
-    other.seed = 99;  // other attitudes, the same shape
+    other.seed = 99;  // other states, the same shapes
+    other.J[0] = 2.5;
     rbd_test::write_tiny_dataset(root_ + "/other", other);
-    fs::copy_file(root_ + "/other/quat.npy", scrambled_data + "/quat.npy");
+    for (const char* name : {"quat.npy", "pi.npy", "omega.npy"}) {
+      fs::remove(scrambled_data + "/" + name);
+      fs::copy_file(root_ + "/other/" + name, scrambled_data + "/" + name);
+    }
+    nlohmann::json meta = nlohmann::json::parse(std::ifstream(scrambled_data + "/meta.json"));
+    meta["J"] = nlohmann::json::parse(std::ifstream(root_ + "/other/meta.json")).at("J");
+    std::ofstream(scrambled_data + "/meta.json") << meta.dump(2);
   }
   fs::copy(source, scrambled_source);
   {
@@ -233,7 +240,7 @@ TEST_F(BaselineRuns, NoStoredStateReachesTheWeightsAndBadSourcesAreRefused) {
     for (const char* which : {"last", "best"}) {
       EXPECT_EQ(tr::read_checkpoint_tensors(root_ + "/" + model + "-a/checkpoint_" + which + ".pt"),
                 tr::read_checkpoint_tensors(root_ + "/" + model + "-b/checkpoint_" + which + ".pt"))
-          << which << ": the stored attitudes must not reach the weights";
+          << which << ": the stored states and J must not reach the weights";
     }
   }
 
