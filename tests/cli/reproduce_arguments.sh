@@ -21,11 +21,13 @@ expect_refusal "--relabel-rounds must be a number of rounds from 0 to 9 (got '10
 expect_refusal "--relabel-rounds needs a value" --body prism --relabel-rounds
 expect_refusal "--body must be one of" --body nope --relabel-rounds 2
 expect_refusal "unknown argument '--relabel-round'" --body prism --relabel-round 2
+expect_refusal "--lr-inertia must be a learning rate >= 0 (got '-1')" --body prism --lr-inertia -1
 
 "$rbd" reproduce --help | grep -q -- "--relabel-rounds N" || fail "reproduce --help does not list --relabel-rounds"
 
 # The naming and the defaults, from the script's own definitions.
-eval "$(sed -n -e '/^relabel_round_suffix()/p' -e '/^relabel_round_name()/p' -e '/^relabel_rounds_default()/p' "$rbd")"
+eval "$(sed -n -e '/^relabel_round_suffix()/p' -e '/^relabel_round_name()/p' -e '/^relabel_rounds_default()/p' \
+  -e '/^shipped_lr_inertia()/p' -e '/^baseline_lr()/p' "$rbd")"
 declare -F relabel_round_name >/dev/null || fail "no relabel_round_name in $rbd"
 [ "$(relabel_round_name prism 1)" = prism-relabel ] || fail "round 1 of prism is not prism-relabel"
 [ "$(relabel_round_name cube-nonuniform 3)" = cube-nonuniform-relabel3 ] ||
@@ -33,6 +35,12 @@ declare -F relabel_round_name >/dev/null || fail "no relabel_round_name in $rbd"
 for b in cube prism cube-nonuniform prism-nonuniform calipso cloudsat; do
   [[ "$(relabel_rounds_default "$b")" =~ ^[0-9]$ ]] || fail "relabel_rounds_default $b is not a number of rounds"
 done
+
+# J's rate in the first round is each shipped model's: the prism's was the stages' (0).
+[ "$(shipped_lr_inertia prism)" = 0 ] || fail "the prism's first round does not default to --lr-inertia 0"
+[ "$(shipped_lr_inertia cube)" = 1e-3 ] || fail "the cube's first round does not default to --lr-inertia 1e-3"
+# The baselines on the learned encoder use E86's rates (the node diverged at 1e-3).
+[ "$(baseline_lr node)" = 2e-4 ] && [ "$(baseline_lr lstm)" = 1e-3 ] || fail "the baselines' rates are not E86's"
 
 [ "$failures" = 0 ] && echo "reproduce arguments: all checks passed"
 exit "$((failures > 0))"
