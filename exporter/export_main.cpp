@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
   int calib_frames = 512;
   std::string calib_method = "mse";
   double calib_percentile = 99.99;
-  std::string range_search = "output";
+  std::string range_search = "output", bias_correction = "on";
   int report_trajectories = 100;
   std::int64_t horizon = 30;
   int threads = 2;
@@ -100,6 +100,10 @@ int main(int argc, char** argv) {
                  "after the calibration: none, or output (tensor by tensor, keep the ranges that bring the int8 "
                  "networks' outputs closest to float32's on the calibration frames; docs/model-format.md)")
       ->check(CLI::IsMember({"none", "output"}))->capture_default_str();
+  app.add_option("--bias-correction", bias_correction,
+                 "after the range search: on (shift each int8 conv and dense layer's bias by its output channels' "
+                 "mean difference from float32 on the calibration frames, kept where the output cost falls) or off")
+      ->check(CLI::IsMember({"on", "off"}))->capture_default_str();
   app.add_option("--report-trajectories", report_trajectories, "test trajectories scored in the report")
       ->check(CLI::Range(1, 100000))->capture_default_str();
   app.add_option("--horizon", horizon, "predicted frames scored (frames 2 .. horizon + 1)")->capture_default_str();
@@ -148,16 +152,9 @@ int main(int argc, char** argv) {
     calib_options.method = rbd::exporter::parse_calibration_method(calib_method);
     calib_options.percentile = calib_percentile;
     rbd::exporter::Calibration cal = rbd::exporter::calibrate(f32, calib, calib_options);
-    nlohmann::json search_report = {{"method", range_search}};
-    if (range_search == "output") {
-      const rbd::exporter::RangeSearchResult r = rbd::exporter::search_ranges(spec, f32, calib, &cal);
-      search_report.update({{"frames", r.frames}, {"evaluations", r.evaluations}, {"changes_kept", r.changed},
-                            {"encoder_capped_chordal_sq", {{"before", r.encoder_before}, {"after", r.encoder_after}}},
-                            {"decoder_pixel_mse", {{"before", r.decoder_before}, {"after", r.decoder_after}}}});
-      std::printf("range search: encoder cost %.4g -> %.4g, decoder pixel MSE %.4g -> %.4g (%zu evaluations)\n",
-                  r.encoder_before, r.encoder_after, r.decoder_before, r.decoder_after, r.evaluations);
-    }
-    const std::string i8 = rbd::exporter::build_int8_model(spec, cal);
+    nlohmann::json int8_steps;
+    const std::string i8 = rbd::exporter::quantise_int8(spec, f32, calib, &cal, {range_search, bias_correction == "on"},
+                                                        &int8_steps);
 
     // Report on test trajectories.
     RuntimeModel rt32(f32), rt8(i8);
@@ -172,7 +169,8 @@ int main(int argc, char** argv) {
     report["dataset_hash"] = spec.dataset_hash;
     rbd::exporter::add_int8_report(&report, out + ".f32.rbdm", out + ".int8.rbdm", rt32, rt8, comparison);
     report["calibration"] = {{"frames", cal.frames}, {"method", rbd::exporter::describe(calib_options)},
-                             {"range_search", search_report}};
+                             {"range_search", int8_steps["range_search"]},
+                             {"bias_correction", int8_steps["bias_correction"]}};
     report["libtorch_vs_runtime_f32"] = {{"max_abs_R_entry_difference", check.max_R_entry},
                                          {"max_abs_decoder_output_difference", check.max_decoder_output}};
     report["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <fstream>
 
+#include "bias_correction.h"
 #include "progress.h"
 #include "rbd/so3.h"
 
@@ -163,6 +164,48 @@ void print_int8_comparison(const Int8Comparison& c) {
     std::printf("refused by the runtime (two-frame state or rollout), left out of both: float32 %d, int8 %d\n",
                 c.refused_f32, c.refused_int8);
   }
+}
+
+namespace {
+
+nlohmann::json bias_correction_entry(const BiasCorrectionResult& b) {
+  std::printf("bias correction: encoder cost %.4g -> %.4g (%s), decoder pixel MSE %.4g -> %.4g (%s)\n",
+              b.encoder_before, b.encoder_after, b.encoder_kept ? "kept" : "not kept", b.decoder_before,
+              b.decoder_after, b.decoder_kept ? "kept" : "not kept");
+  return {{"method", "channel means"},
+          {"layers_corrected", b.layers_corrected},
+          {"largest_shift", b.largest_shift},
+          {"encoder_capped_chordal_sq",
+           {{"before", b.encoder_before}, {"corrected", b.encoder_after}, {"kept", b.encoder_kept}}},
+          {"decoder_pixel_mse", {{"before", b.decoder_before}, {"corrected", b.decoder_after}, {"kept", b.decoder_kept}}}};
+}
+
+}  // namespace
+
+std::string quantise_int8(const ModelSpec& spec, const std::string& f32_model_bytes,
+                          const std::vector<std::vector<std::uint8_t>>& calibration_frames, Calibration* cal,
+                          const Int8Steps& steps, nlohmann::json* report) {
+  if (steps.range_search != "output" && steps.range_search != "none") {
+    throw std::invalid_argument("range search: none or output, not " + steps.range_search);
+  }
+  nlohmann::json search = {{"method", steps.range_search}};
+  if (steps.range_search == "output") {
+    const RangeSearchResult r = search_ranges(spec, f32_model_bytes, calibration_frames, cal);
+    search.update({{"frames", r.frames}, {"evaluations", r.evaluations}, {"changes_kept", r.changed},
+                   {"encoder_capped_chordal_sq", {{"before", r.encoder_before}, {"after", r.encoder_after}}},
+                   {"decoder_pixel_mse", {{"before", r.decoder_before}, {"after", r.decoder_after}}}});
+    std::printf("range search: encoder cost %.4g -> %.4g, decoder pixel MSE %.4g -> %.4g (%zu evaluations)\n",
+                r.encoder_before, r.encoder_after, r.decoder_before, r.decoder_after, r.evaluations);
+  }
+  (*report)["range_search"] = search;
+  if (!steps.bias_correction) {
+    (*report)["bias_correction"] = {{"method", "none"}};
+    return build_int8_model(spec, *cal);
+  }
+  BiasCorrectionResult b;
+  const ModelSpec corrected = correct_int8_biases(spec, f32_model_bytes, calibration_frames, *cal, &b);
+  (*report)["bias_correction"] = bias_correction_entry(b);
+  return build_int8_model(corrected, *cal);
 }
 
 }  // namespace rbd::exporter

@@ -61,4 +61,16 @@ void add_int8_report(nlohmann::json* report, const std::string& f32_path, const 
 // The two summary lines both tools print.
 void print_int8_comparison(const Int8Comparison& c);
 
+// After calibrate(): the range search ("output" or "none", range_search.h)
+// and the bias correction (bias_correction.h), then the int8 file. Both
+// tools' int8 step; `report` receives the "range_search" and
+// "bias_correction" entries of the report's "calibration".
+struct Int8Steps {
+  std::string range_search = "output";
+  bool bias_correction = true;
+};
+std::string quantise_int8(const ModelSpec& spec, const std::string& f32_model_bytes,
+                          const std::vector<std::vector<std::uint8_t>>& calibration_frames, Calibration* cal,
+                          const Int8Steps& steps, nlohmann::json* report);
+
 }  // namespace rbd::exporter

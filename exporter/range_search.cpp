@@ -24,21 +24,12 @@ RuntimeModel::RuntimeModel(const std::string& bytes) : words((bytes.size() + 3) 
 }
 
 namespace {
-
 constexpr double kChordalCap = 1.0;  // ||R_a - R_b||_F^2 = 8 sin^2(angle / 2): about 41 degrees
+}  // namespace
 
-// The float32 file's outputs on the calibration frames: what the int8 file
-// is measured against.
-struct Reference {
-  std::vector<const std::vector<std::uint8_t>*> images;  // the frames the float32 encoder encodes
-  std::vector<rbd::Mat3> inertial_R_body;
-  std::vector<std::vector<std::uint8_t>> decoded;  // empty without a decoder
-  std::size_t image_bytes = 0;
-};
-
-Reference make_reference(const std::string& f32_model_bytes, const std::vector<std::vector<std::uint8_t>>& images) {
+OutputReference make_output_reference(const std::string& f32_model_bytes, const std::vector<std::vector<std::uint8_t>>& images) {
   RuntimeModel f32(f32_model_bytes);
-  Reference ref;
+  OutputReference ref;
   ref.image_bytes = static_cast<std::size_t>(f32.model.image_height) * f32.model.image_width * f32.model.image_channels;
   for (const std::vector<std::uint8_t>& img : images) {
     rbd::Mat3 R{};
@@ -57,7 +48,7 @@ Reference make_reference(const std::string& f32_model_bytes, const std::vector<s
   return ref;
 }
 
-double encoder_cost(RuntimeModel& q, const Reference& ref) {
+double int8_encoder_cost(RuntimeModel& q, const OutputReference& ref) {
   double sum = 0.0;
   for (std::size_t i = 0; i < ref.images.size(); ++i) {
     rbd::Mat3 R{};
@@ -76,7 +67,7 @@ double encoder_cost(RuntimeModel& q, const Reference& ref) {
   return sum / static_cast<double>(ref.images.size());
 }
 
-double decoder_cost(RuntimeModel& q, const Reference& ref) {
+double int8_decoder_cost(RuntimeModel& q, const OutputReference& ref) {
   std::vector<std::uint8_t> out(ref.image_bytes);
   double sum = 0.0;
   for (std::size_t i = 0; i < ref.decoded.size(); ++i) {
@@ -92,6 +83,9 @@ double decoder_cost(RuntimeModel& q, const Reference& ref) {
   }
   return sum / static_cast<double>(ref.decoded.size());
 }
+
+namespace {
+
 
 // Tensors whose range the int8 file uses: the outputs of layers that
 // requantise (pooling and up-sampling keep their input's); the encoder's
@@ -121,7 +115,7 @@ std::vector<Range> candidates(const Range& r, const std::vector<double>& factors
 
 struct NetworkSearch {
   const ModelSpec& spec;
-  const Reference& ref;
+  const OutputReference& ref;
   Calibration* cal;
   int network;  // 0 encoder, 1 decoder
   RangeSearchResult* result;
@@ -129,7 +123,7 @@ struct NetworkSearch {
   double cost() {
     RuntimeModel q(build_int8_model(spec, *cal));
     ++result->evaluations;
-    return network == 0 ? encoder_cost(q, ref) : decoder_cost(q, ref);
+    return network == 0 ? int8_encoder_cost(q, ref) : int8_decoder_cost(q, ref);
   }
 
   // One coordinate-descent pass; returns the number of tensors changed.
@@ -162,7 +156,7 @@ RangeSearchResult search_ranges(const ModelSpec& spec, const std::string& f32_mo
                                 const std::vector<std::vector<std::uint8_t>>& images, Calibration* cal,
                                 const RangeSearchOptions& options) {
   if (cal == nullptr) throw std::invalid_argument("search_ranges: no calibration");
-  const Reference ref = make_reference(f32_model_bytes, images);
+  const OutputReference ref = make_output_reference(f32_model_bytes, images);
   RangeSearchResult result;
   result.frames = ref.images.size();
   const std::vector<std::size_t> tensors[2] = {

@@ -41,6 +41,22 @@ struct RuntimeModel {
   RuntimeModel& operator=(const RuntimeModel&) = delete;
 };
 
+// The float32 file's outputs on the calibration frames, which an int8 file
+// is measured against: the frames its encoder encodes, their attitudes and,
+// with a decoder, the images it decodes from those attitudes.
+struct OutputReference {
+  std::vector<const std::vector<std::uint8_t>*> images;  // into the frames given to make_output_reference
+  std::vector<rbd::Mat3> inertial_R_body;
+  std::vector<std::vector<std::uint8_t>> decoded;  // empty without a decoder
+  std::size_t image_bytes = 0;
+};
+OutputReference make_output_reference(const std::string& f32_model_bytes,
+                                      const std::vector<std::vector<std::uint8_t>>& images);
+
+// The search's costs (above) of an int8 file against the reference.
+double int8_encoder_cost(RuntimeModel& q, const OutputReference& ref);
+double int8_decoder_cost(RuntimeModel& q, const OutputReference& ref);
+
 struct RangeSearchOptions {
   // Factors tried on a tensor's range: both ends, the upper end alone and
   // (where the range is negative) the lower end alone.

@@ -35,7 +35,8 @@ int main(int argc, char** argv) {
       "frames in the flight runtime (as rbd-export does from a run), writes OUT.int8.rbdm and OUT.report.json\n"
       "(rbd-export's report: calibration, range search, int8 vs float32 latent attitude and 30-step pixel MSE\n"
       "on test trajectories). The networks, J, dt and provenance are the float file's."};
-  std::string model_path, data_dir, split_file, out, float_report, calib_method = "mse", range_search = "output";
+  std::string model_path, data_dir, split_file, out, float_report, calib_method = "mse", range_search = "output",
+              bias_correction = "on";
   int calib_frames = 512, report_trajectories = 50;
   double calib_percentile = 99.99;
   app.add_option("--model", model_path, "float32 model file (.f32.rbdm)")->required()->check(CLI::ExistingFile);
@@ -53,6 +54,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(50.0, 100.0))->capture_default_str();
   app.add_option("--range-search", range_search, "after the calibration: none or output (as rbd-export)")
       ->check(CLI::IsMember({"none", "output"}))->capture_default_str();
+  app.add_option("--bias-correction", bias_correction,
+                 "after the range search: on (shift each int8 conv and dense layer's bias by its output channels' "
+                 "mean difference from float32 on the calibration frames, kept where the output cost falls) or off")
+      ->check(CLI::IsMember({"on", "off"}))->capture_default_str();
   app.add_option("--float-report", float_report,
                  "the float file's rbd-export report: its LibTorch vs runtime float32 check (which needs the "
                  "checkpoint) and its run's path are carried over")
@@ -87,16 +92,9 @@ int main(int argc, char** argv) {
     options.percentile = calib_percentile;
     const std::vector<std::vector<std::uint8_t>> calib = rbd::exporter::calibration_frames(data, split, calib_frames);
     rbd::exporter::Calibration cal = rbd::exporter::calibrate(f32, calib, options);
-    nlohmann::json search = {{"method", range_search}};
-    if (range_search == "output") {
-      const rbd::exporter::RangeSearchResult r = rbd::exporter::search_ranges(spec, f32, calib, &cal);
-      search.update({{"frames", r.frames}, {"evaluations", r.evaluations}, {"changes_kept", r.changed},
-                     {"encoder_capped_chordal_sq", {{"before", r.encoder_before}, {"after", r.encoder_after}}},
-                     {"decoder_pixel_mse", {{"before", r.decoder_before}, {"after", r.decoder_after}}}});
-      std::printf("range search: encoder cost %.4g -> %.4g, decoder pixel MSE %.4g -> %.4g (%zu evaluations)\n",
-                  r.encoder_before, r.encoder_after, r.decoder_before, r.decoder_after, r.evaluations);
-    }
-    const std::string i8 = rbd::exporter::build_int8_model(spec, cal);
+    nlohmann::json int8_steps;
+    const std::string i8 = rbd::exporter::quantise_int8(spec, f32, calib, &cal, {range_search, bias_correction == "on"},
+                                                        &int8_steps);
 
     rbd::exporter::RuntimeModel rt32(f32), rt8(i8);
     std::vector<std::int64_t> test = split.test;
@@ -110,7 +108,8 @@ int main(int argc, char** argv) {
     report["dataset_hash"] = hash;
     report["requantised_from"] = {{"model", model_path}, {"split", split_file.empty() ? "default (seed 0)" : split_file}};
     rbd::exporter::add_int8_report(&report, model_path, out + ".int8.rbdm", rt32, rt8, comparison);
-    report["calibration"] = {{"frames", cal.frames}, {"method", rbd::exporter::describe(options)}, {"range_search", search}};
+    report["calibration"] = {{"frames", cal.frames}, {"method", rbd::exporter::describe(options)}, {"range_search", int8_steps["range_search"]},
+                             {"bias_correction", int8_steps["bias_correction"]}};
     if (!earlier.is_null()) {
       report["libtorch_vs_runtime_f32"] = earlier.at("libtorch_vs_runtime_f32");
       report["run"] = earlier.value("run", spec.run);  // the run's path, where the file records its name only

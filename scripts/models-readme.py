@@ -178,6 +178,13 @@ def quantisation_lines(b, rep):
         out.append("| calibration: %s frames, range search (encoder cost / decoder pixel MSE, before → after) "
                    "| %.2e → %.2e / %.2e → %.2e |" % (cal["frames"], enc["before"], enc["after"], dec["before"],
                                                        dec["after"]))
+    bias = cal.get("bias_correction", {})
+    if bias.get("method", "none") != "none":
+        enc, dec = bias["encoder_capped_chordal_sq"], bias["decoder_pixel_mse"]
+        kept = lambda e: "kept" if e["kept"] else "not kept"
+        out.append("| bias correction (encoder cost / decoder pixel MSE, before → corrected) "
+                   "| %.2e → %.2e, %s / %.2e → %.2e, %s |" % (enc["before"], enc["corrected"], kept(enc),
+                                                            dec["before"], dec["corrected"], kept(dec)))
     if rep.get("requantised_from"):
         out.append("| int8 file made by | `rbd-requantize` from `%s` |" % rep["requantised_from"]["model"])
     out.append("| int8 vs float32 latent attitude, median / max | %.3f° / %.2f° (%d frames) |"
@@ -257,7 +264,8 @@ learned colour, position and coarse motion, not the attitude, and predicts
 blurred images (the chart recipe does not learn it yet: docs/experiments.md,
 E74a). Every int8 file is calibrated with the output-error range search
 (docs/model-format.md); the four whose float32 file did not change since
-were re-quantised from it with `rbd-requantize` (experiments.md, E83).
+were re-quantised from it with `rbd-requantize` (experiments.md, E83),
+and the non-uniform prism's again with the bias correction (E88).
 docs/RESULTS.md compares them with the baselines.
 Written by `scripts/models-readme.py` from the runs and the reports.
 
@@ -278,11 +286,11 @@ exported with `--out models/NAME`. The paper-recipe models were
 trained with 1 thread, two runs at a time. The four boxes' models are the
 label-free recipes' instead, each made by one command too, as one run on its
 own (the prism before J had a learning rate of its own, hence
-`--lr-inertia 0`; CloudSat beside one-thread experiments for its first 40
+`--lr-inertia 0`, the prism's default in `./rbd reproduce`; CloudSat beside one-thread experiments for its first 40
 minutes):
 
 ```
-./rbd reproduce --body prism --so3-only --lr-inertia 0   # the chart recipe: runs/prism-chart, runs/prism-so3-chart,
+./rbd reproduce --body prism --so3-only                  # the chart recipe: runs/prism-chart, runs/prism-so3-chart,
                                                          # then two relabel rounds: runs/prism-relabel{,2}, runs/prism-so3-relabel{,2}{-encoder,}
 cp out/reproduce/prism-relabel2.{f32.rbdm,int8.rbdm,report.json} models/  # renamed to prism.*
 ./rbd reproduce --body cube --so3-only                   # the chart recipe with J's own rate 1e-3: runs/cube-chart, runs/cube-so3-chart,

@@ -1,13 +1,15 @@
 // Activation range selection of the int8 calibration (exporter/calibration.h):
 // the histogram's quantiles, the expected quantisation error after the
 // activation that follows a tensor, the clips each method chooses, and the
-// output-error range search (exporter/range_search.h).
+// output-error range search (exporter/range_search.h) and the bias
+// correction (exporter/bias_correction.h).
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdint>
 #include <vector>
 
+#include "bias_correction.h"
 #include "calibration.h"
 #include "model_builder.h"
 #include "model_fixtures.h"
@@ -195,6 +197,92 @@ TEST(RangeSearch, BringsTheInt8EncoderCloserToFloatAndKeepsFixedTensors) {
   const rbd_test::AlignedModel aligned(after);
   rbd::Model loaded{};
   EXPECT_EQ(rbd::load_model(aligned.data(), aligned.size, &loaded), rbd::Status::kOk);
+}
+
+// The mean over frames of the int8 file's latent 6-vector minus the float32
+// file's, computed here from the two files' encodings.
+std::vector<double> latent_mean_shift(const std::string& f32, const std::string& i8,
+                                      const std::vector<std::vector<std::uint8_t>>& frames) {
+  rbd::exporter::RuntimeModel a(f32), b(i8);
+  std::vector<double> shift(6, 0.0);
+  for (const auto& img : frames) {
+    rbd::Mat3 R{};
+    float za[6], zb[6];
+    EXPECT_EQ(a.predictor.encode(img.data(), img.size(), &R, za), rbd::Status::kOk);
+    EXPECT_EQ(b.predictor.encode(img.data(), img.size(), &R, zb), rbd::Status::kOk);
+    for (int k = 0; k < 6; ++k) shift[k] += (static_cast<double>(zb[k]) - za[k]) / static_cast<double>(frames.size());
+  }
+  return shift;
+}
+
+double max_abs(const std::vector<double>& v) {
+  double m = 0.0;
+  for (double x : v) m = std::max(m, std::fabs(x));
+  return m;
+}
+
+// Corrected in network order, the int8 encoder's last layer (the float
+// latent) ends with no mean shift from float32 on the calibration frames:
+// a wrong sign would double it, a missing layer leave it. Only biases of
+// conv and dense layers change; the file loads.
+TEST(BiasCorrection, RemovesTheLatentMeanShiftFromFloat32) {
+  const rbd::exporter::ModelSpec spec = rbd_test::paper_size_spec(3);
+  const std::string f32 = rbd::exporter::build_f32_model(spec);
+  const auto frames = calibration_frames();
+  CalibrationOptions o;
+  o.method = CalibrationMethod::kMse;
+  const rbd::exporter::Calibration cal = rbd::exporter::calibrate(f32, frames, o);
+  rbd::exporter::BiasCorrectionResult r;
+  const rbd::exporter::ModelSpec corrected = rbd::exporter::correct_int8_biases(spec, f32, frames, cal, &r, false);
+  EXPECT_TRUE(r.encoder_kept);
+  EXPECT_TRUE(r.decoder_kept);
+  EXPECT_GT(r.layers_corrected, 4u);
+  const std::string before = rbd::exporter::build_int8_model(spec, cal);
+  const std::string after = rbd::exporter::build_int8_model(corrected, cal);
+  const double shift_before = max_abs(latent_mean_shift(f32, before, frames));
+  const double shift_after = max_abs(latent_mean_shift(f32, after, frames));
+  EXPECT_GT(shift_before, 1e-4);
+  EXPECT_LT(shift_after, 1e-3 * shift_before + 1e-6) << shift_before;
+  ASSERT_EQ(corrected.encoder.layers.size(), spec.encoder.layers.size());
+  int biases_changed = 0;
+  for (std::size_t i = 0; i < spec.encoder.layers.size(); ++i) {
+    const auto& a = spec.encoder.layers[i];
+    const auto& b = corrected.encoder.layers[i];
+    EXPECT_EQ(a.weights, b.weights) << i;
+    const bool linear = a.type == rbd::exporter::LayerType::kConv2d || a.type == rbd::exporter::LayerType::kDense;
+    if (!linear) {
+      EXPECT_EQ(a.bias, b.bias) << i;
+    }
+    biases_changed += (a.bias != b.bias);
+  }
+  EXPECT_GT(biases_changed, 0);
+  EXPECT_NEAR(r.encoder_before, int8_vs_f32_chordal(f32, before, frames), 1e-12);
+  EXPECT_NEAR(r.encoder_after, int8_vs_f32_chordal(f32, after, frames), 1e-12);
+  const rbd_test::AlignedModel aligned(after);
+  rbd::Model loaded{};
+  EXPECT_EQ(rbd::load_model(aligned.data(), aligned.size, &loaded), rbd::Status::kOk);
+}
+
+// With the gate (the tools' default), a network keeps its correction only
+// where the output cost falls, so the returned spec's cost is never above
+// the uncorrected one's, and a network not kept is the input's bit for bit.
+TEST(BiasCorrection, KeepsACorrectionOnlyWhereTheOutputCostFalls) {
+  const rbd::exporter::ModelSpec spec = rbd_test::paper_size_spec(5);
+  const std::string f32 = rbd::exporter::build_f32_model(spec);
+  const auto frames = calibration_frames();
+  const rbd::exporter::Calibration cal = rbd::exporter::calibrate(f32, frames);
+  rbd::exporter::BiasCorrectionResult r;
+  const rbd::exporter::ModelSpec gated = rbd::exporter::correct_int8_biases(spec, f32, frames, cal, &r);
+  EXPECT_EQ(r.encoder_kept, r.encoder_after < r.encoder_before);
+  EXPECT_EQ(r.decoder_kept, r.decoder_after < r.decoder_before);
+  const double cost = int8_vs_f32_chordal(f32, rbd::exporter::build_int8_model(gated, cal), frames);
+  EXPECT_LE(cost, r.encoder_before + 1e-12);
+  for (std::size_t i = 0; i < spec.encoder.layers.size() && !r.encoder_kept; ++i) {
+    EXPECT_EQ(spec.encoder.layers[i].bias, gated.encoder.layers[i].bias) << i;
+  }
+  for (std::size_t i = 0; i < spec.decoder->layers.size() && !r.decoder_kept; ++i) {
+    EXPECT_EQ(spec.decoder->layers[i].bias, gated.decoder->layers[i].bias) << i;
+  }
 }
 
 }  // namespace
