@@ -42,5 +42,18 @@ done
 # The baselines on the learned encoder use E86's rates (the node diverged at 1e-3).
 [ "$(baseline_lr node)" = 2e-4 ] && [ "$(baseline_lr lstm)" = 1e-3 ] || fail "the baselines' rates are not E86's"
 
+# A run that --minutes stopped before its epochs is not exported.
+eval "$(sed -n '/^run_finished() {/,/^}/p' "$rbd")"
+declare -F run_finished >/dev/null || fail "no run_finished in $rbd"
+scratch=$(mktemp -d)
+trap 'rm -rf "$scratch"' EXIT
+ROOT="$scratch"
+mkdir -p "$scratch/runs/r"
+printf '{"epoch":4}\n{"epoch":5}\n' >"$scratch/runs/r/metrics.jsonl"
+run_finished "$scratch/runs/r" 5 2>/dev/null || fail "a run at epoch 5 of 5 is not finished"
+msg=$(run_finished "$scratch/runs/r" 83 2>&1) && fail "a run at epoch 5 of 83 is finished"
+grep -qF "runs/r stopped at epoch 5 of 83" <<<"$msg" || fail "run_finished does not say where the run stopped: $msg"
+run_finished "$scratch/runs/none" 1 2>/dev/null && fail "a run without metrics is finished"
+
 [ "$failures" = 0 ] && echo "reproduce arguments: all checks passed"
 exit "$((failures > 0))"
