@@ -17,6 +17,7 @@ add_library(rbd_runtime STATIC
   src/so3.cpp
   src/dynamics.cpp
   src/state_fit.cpp
+  src/attitude_filter.cpp
   src/model.cpp
   src/network.cpp
   src/predictor.cpp

@@ -132,6 +132,7 @@ rbd_unit_test(linalg_so3_test)
 rbd_unit_test(log_map_test)
 rbd_unit_test(dynamics_test)
 rbd_unit_test(state_fit_test)
+rbd_unit_test(attitude_filter_test)
 rbd_unit_test(determinism_test)
 # The fast kernels against the reference ones (internal headers of the runtime).
 rbd_unit_test(kernels_test)

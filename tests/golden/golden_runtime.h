@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <cstring>
 
+#include "rbd/attitude_filter.h"
 #include "rbd/detmath.h"
 #include "rbd/dynamics.h"
 #include "rbd/so3.h"
@@ -48,6 +49,7 @@ inline constexpr std::uint64_t kRolloutHash = 0x126e7060b8b58ff0ull;
 inline constexpr std::uint64_t kSo3Hash = 0xb7eaa04a65965558ull;
 inline constexpr std::uint64_t kDetmathHash = 0xe94bc43a65972ff9ull;
 inline constexpr std::uint64_t kStateFitHash = 0x17002d9f5422dc85ull;
+inline constexpr std::uint64_t kAttitudeFilterHash = 0x969b62fb3a5b731dull;
 
 inline constexpr std::uint32_t kRolloutSteps = 1000;
 
@@ -59,9 +61,18 @@ struct Outcome {
   rbd::Status status;
 };
 
-// Caller-owned memory for the checks (28 KB; static storage on bare metal).
+constexpr std::uint32_t kSeenFrames = 24;
+struct SeenPrism {
+  rbd::Inertia inertia;
+  rbd::IntegratorConfig config;
+  rbd::RigidBodyState initial;
+  rbd::Mat3 seen[kSeenFrames];
+};
+
+// Caller-owned memory for the checks (29 KB; static storage on bare metal).
 struct Workspace {
   rbd::RigidBodyState rollout[kRolloutSteps];
+  SeenPrism prism;
 };
 
 namespace detail {
@@ -138,21 +149,19 @@ inline Outcome detmath_hash() noexcept {
   return {h.value(), rbd::Status::kOk};
 }
 
-// The state fitted (rbd/state_fit.h) to 24 attitudes of the prism's
-// rollout, each turned by a small rotation made of exact integer and float
-// operations, so the inputs are the same bits everywhere; hashes the fitted
-// states at the first and last frame and the two costs.
-inline Outcome state_fit_hash(Workspace& ws) noexcept {
-  constexpr std::uint32_t kFrames = 24;
-  rbd::Status first = rbd::Status::kOk;
-  rbd::Inertia inertia{};
+// Fills ws.prism: 24 attitudes of the prism's rollout, each turned by a small
+// rotation made of exact integer and float operations, so that they are the
+// same bits everywhere: the measurements of the state fit's and the
+// filter's checks.
+inline void seen_prism(Workspace& ws, rbd::Status* first) noexcept {
+  SeenPrism* p = &ws.prism;
   const rbd::Mat3 J{{{0.41666666f, 0.0f, 0.0f}, {0.0f, 1.4166666f, 0.0f}, {0.0f, 0.0f, 1.6666666f}}};
-  detail::keep_first_failure(rbd::make_inertia(J, &inertia), &first);
-  const rbd::IntegratorConfig config{1e-3f, 2};
-  const rbd::RigidBodyState initial{{0.5f, -0.5f, 0.5f, 0.5f}, {28.0f, 30.0f, -28.5f}};
-  detail::keep_first_failure(rbd::rollout(initial, inertia, config, kFrames - 1, ws.rollout, kRolloutSteps), &first);
-  rbd::Mat3 seen[kFrames];
-  for (std::uint32_t i = 0; i < kFrames; ++i) {
+  detail::keep_first_failure(rbd::make_inertia(J, &p->inertia), first);
+  p->config = {1e-3f, 2};
+  p->initial = {{0.5f, -0.5f, 0.5f, 0.5f}, {28.0f, 30.0f, -28.5f}};
+  detail::keep_first_failure(rbd::rollout(p->initial, p->inertia, p->config, kSeenFrames - 1, ws.rollout, kRolloutSteps),
+                             first);
+  for (std::uint32_t i = 0; i < kSeenFrames; ++i) {
     std::uint32_t x = 2654435761u * (i + 1u);
     float turn[3];
     for (float& t : turn) {
@@ -162,25 +171,76 @@ inline Outcome state_fit_hash(Workspace& ws) noexcept {
       t = static_cast<float>(x % 2001u) / 20000.0f - 0.05f;  // [-0.05, 0.05]
     }
     rbd::Quat small{};
-    detail::keep_first_failure(rbd::quat_normalize({1.0f, turn[0], turn[1], turn[2]}, &small), &first);
-    const rbd::Quat q = i == 0 ? initial.inertial_q_body : ws.rollout[i - 1].inertial_q_body;
-    seen[i] = rbd::quat_to_matrix(rbd::quat_mul(q, small));
+    detail::keep_first_failure(rbd::quat_normalize({1.0f, turn[0], turn[1], turn[2]}, &small), first);
+    const rbd::Quat q = i == 0 ? p->initial.inertial_q_body : ws.rollout[i - 1].inertial_q_body;
+    p->seen[i] = rbd::quat_to_matrix(rbd::quat_mul(q, small));
   }
+}
+
+inline void add_state(BitHash* h, const rbd::RigidBodyState& s) noexcept {
+  h->add(s.inertial_q_body.w);
+  h->add(s.inertial_q_body.x);
+  h->add(s.inertial_q_body.y);
+  h->add(s.inertial_q_body.z);
+  h->add(s.pi_body.x);
+  h->add(s.pi_body.y);
+  h->add(s.pi_body.z);
+}
+
+// The state fitted (rbd/state_fit.h) to the 24 attitudes above; hashes the
+// fitted states at the first and last frame and the two costs.
+inline Outcome state_fit_hash(Workspace& ws) noexcept {
+  rbd::Status first = rbd::Status::kOk;
+  seen_prism(ws, &first);
+  const SeenPrism& p = ws.prism;
   rbd::StateFit fit{};
-  detail::keep_first_failure(rbd::fit_state(seen, kFrames, inertia, config, &fit), &first);
+  detail::keep_first_failure(rbd::fit_state(p.seen, kSeenFrames, p.inertia, p.config, &fit), &first);
   BitHash h;
-  const rbd::RigidBodyState* ends[2] = {&fit.first, &fit.last};
-  for (const rbd::RigidBodyState* s : ends) {
-    h.add(s->inertial_q_body.w);
-    h.add(s->inertial_q_body.x);
-    h.add(s->inertial_q_body.y);
-    h.add(s->inertial_q_body.z);
-    h.add(s->pi_body.x);
-    h.add(s->pi_body.y);
-    h.add(s->pi_body.z);
-  }
+  add_state(&h, fit.first);
+  add_state(&h, fit.last);
   h.add(fit.cost);
   h.add(fit.initial_cost);
+  return {h.value(), first};
+}
+
+// The attitude filter (rbd/attitude_filter.h) over the same attitudes: started
+// from the two-frame state of frames 0 and 1, then frame by frame, every
+// fifth frame missing and frame 13 turned half a turn (gated out); hashes the
+// estimate, the covariance and the innovations after every frame.
+inline Outcome attitude_filter_hash(Workspace& ws) noexcept {
+  rbd::Status first = rbd::Status::kOk;
+  seen_prism(ws, &first);
+  const SeenPrism& p = ws.prism;
+  rbd::Vec3 omega{};
+  detail::keep_first_failure(rbd::body_angular_velocity(p.seen[0], p.seen[1], p.config.dt, &omega), &first);
+  rbd::RigidBodyState start{};
+  detail::keep_first_failure(rbd::shepperd_quaternion(p.seen[1], &start.inertial_q_body), &first);
+  start.pi_body = rbd::body_momentum_from_angular_velocity(omega, p.inertia.J);
+  rbd::AttitudeFilter f{};
+  detail::keep_first_failure(rbd::filter_init(start, 0.06f, 40.0f, &f), &first);
+  const rbd::FilterNoise noise{0.06f, 1e-6f, 1e-6f, rbd::kFilterGateChi2_3dof_999};
+  const rbd::Mat3 half_turn{{{1.0f, 0.0f, 0.0f}, {0.0f, -1.0f, 0.0f}, {0.0f, 0.0f, -1.0f}}};
+  BitHash h;
+  for (std::uint32_t i = 2; i < kSeenFrames; ++i) {
+    detail::keep_first_failure(rbd::filter_propagate(p.inertia, p.config, noise, &f), &first);
+    if (i % 5u != 0u) {
+      const rbd::Mat3 R = i == 13u ? rbd::matmul(p.seen[i], half_turn) : p.seen[i];
+      rbd::FilterInnovation info{};
+      detail::keep_first_failure(rbd::filter_update(R, noise, &f, &info), &first);
+      h.add(info.a.x);
+      h.add(info.a.y);
+      h.add(info.a.z);
+      h.add(info.mahalanobis2);
+    }
+    add_state(&h, f.estimate);
+    for (int r = 0; r < rbd::kFilterStates; ++r) {
+      for (int c = r; c < rbd::kFilterStates; ++c) {
+        h.add(f.P[r][c]);
+      }
+    }
+  }
+  h.add(static_cast<float>(f.updates));
+  h.add(static_cast<float>(f.rejected));
   return {h.value(), first};
 }
 
@@ -192,7 +252,7 @@ struct Check {
   bool passed() const noexcept { return got.status == rbd::Status::kOk && got.hash == expected; }
 };
 
-inline constexpr int kRuntimeCheckCount = 4;
+inline constexpr int kRuntimeCheckCount = 5;
 
 // Runs the runtime's golden checks into checks[]; returns how many failed.
 inline int run_runtime_checks(Workspace& ws, Check (&checks)[kRuntimeCheckCount]) noexcept {
@@ -200,6 +260,7 @@ inline int run_runtime_checks(Workspace& ws, Check (&checks)[kRuntimeCheckCount]
   checks[1] = {"so3", kSo3Hash, so3_hash()};
   checks[2] = {"detmath", kDetmathHash, detmath_hash()};
   checks[3] = {"state_fit", kStateFitHash, state_fit_hash(ws)};
+  checks[4] = {"attitude_filter", kAttitudeFilterHash, attitude_filter_hash(ws)};
   int failed = 0;
   for (const Check& c : checks) {
     failed += c.passed() ? 0 : 1;

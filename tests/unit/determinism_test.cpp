@@ -46,6 +46,14 @@ TEST(Determinism, StateFitBitsMatchGolden) {
   EXPECT_EQ(got.hash, rbd_golden::kStateFitHash);
 }
 
+TEST(Determinism, AttitudeFilterBitsMatchGolden) {
+  static rbd_golden::Workspace ws;
+  const rbd_golden::Outcome got = rbd_golden::attitude_filter_hash(ws);
+  print_hash("attitude_filter", got.hash);
+  EXPECT_STREQ(rbd::status_name(got.status), "ok");
+  EXPECT_EQ(got.hash, rbd_golden::kAttitudeFilterHash);
+}
+
 TEST(Determinism, AllRuntimeChecksPassAsTheFirmwareRunsThem) {
   static rbd_golden::Workspace ws;
   rbd_golden::Check checks[rbd_golden::kRuntimeCheckCount]{};

@@ -26,7 +26,7 @@ namespace {
 #error "RBD_MODEL_DUMP_FNV (tests/golden/expected/test.int8.30.fnv) must be defined by the build"
 #endif
 
-// One static block for the runtime checks' 28 KB of rollout states and,
+// One static block for the runtime checks' 29 KB of rollout states and frames and,
 // after them, the predictor's arena.
 union SharedMemory {
   rbd_golden::Workspace workspace;

@@ -1,0 +1,324 @@
+// The multiplicative EKF on SO(3) x R^3 (rbd/attitude_filter.h): its
+// transition matrix is the dynamics' linearisation, its estimate follows
+// rollout() bit for bit between measurements, from noisy attitudes it finds
+// the rate far better than the two-frame estimate (also with frames
+// missing), it gates out a half turn and a far-off frame without moving,
+// its covariance stays symmetric positive definite, and bad arguments get
+// statuses.
+#include <gtest/gtest.h>
+
+#include <Eigen/Cholesky>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+#include <vector>
+
+#include "rbd/attitude_filter.h"
+#include "rbd/dynamics.h"
+#include "rbd/so3.h"
+#include "rbd/state_fit.h"
+#include "test_support.h"
+
+namespace {
+
+using rbd_test::rotation_angle_between;
+using rbd_test::to_eigen;
+
+constexpr double kRadToDeg = 57.29577951308232;
+
+// A prism-like body (principal moments 0.25 : 0.85 : 1, trace 1) turning
+// about 4 degrees per frame at the datasets' dt (as in state_fit_test).
+struct Scene {
+  rbd::Inertia inertia{};
+  rbd::IntegratorConfig config{1e-3f, 2};
+  rbd::RigidBodyState initial{};
+  Scene() {
+    const float s = 1.0f / 2.1f;
+    const rbd::Mat3 J{{{0.25f * s, 0.0f, 0.0f}, {0.0f, 0.85f * s, 0.0f}, {0.0f, 0.0f, 1.0f * s}}};
+    EXPECT_EQ(rbd::make_inertia(J, &inertia), rbd::Status::kOk);
+    rbd::Quat q{};
+    EXPECT_EQ(rbd::quat_normalize({0.6f, -0.3f, 0.5f, 0.2f}, &q), rbd::Status::kOk);
+    initial = {q, rbd::body_momentum_from_angular_velocity({40.0f, -55.0f, 30.0f}, inertia.J)};
+  }
+  std::vector<rbd::RigidBodyState> states(std::uint32_t n) const {
+    std::vector<rbd::RigidBodyState> out(n);
+    out[0] = initial;
+    EXPECT_EQ(rbd::rollout(initial, inertia, config, n - 1, out.data() + 1, n - 1), rbd::Status::kOk);
+    return out;
+  }
+};
+
+// A small rotation from an integer hash: (1, a, b, c) normalised, a, b, c
+// uniform in [-amp, amp], so about 2a rad about each axis: 1 sigma 2 amp / sqrt(3).
+rbd::Quat perturbation(std::uint32_t i, float amp) {
+  auto u = [](std::uint32_t x) {
+    x ^= x >> 16;
+    x *= 0x7feb352du;
+    x ^= x >> 15;
+    x *= 0x846ca68bu;
+    x ^= x >> 16;
+    return static_cast<float>(x % 2001u) / 1000.0f - 1.0f;  // [-1, 1]
+  };
+  rbd::Quat q{};
+  EXPECT_EQ(rbd::quat_normalize({1.0f, amp * u(3 * i + 1), amp * u(3 * i + 2), amp * u(3 * i + 3)}, &q),
+            rbd::Status::kOk);
+  return q;
+}
+
+constexpr float kAmp = 0.03f;                       // frames up to about 6 degrees off
+const float kSigma = 2.0f * kAmp / std::sqrt(3.0f);  // per axis: 2 * (uniform's sd) = 2 amp / sqrt(3)
+
+rbd::Mat3 measured(const rbd::RigidBodyState& truth, std::uint32_t i) {
+  return rbd::quat_to_matrix(rbd::quat_mul(truth.inertial_q_body, perturbation(i, kAmp)));
+}
+
+rbd::FilterNoise noise() { return {kSigma, 1e-6f, 1e-6f, rbd::kFilterGateChi2_3dof_999}; }
+
+Eigen::Vector3d omega_of(const rbd::RigidBodyState& s, const rbd::Inertia& inertia) {
+  return to_eigen(rbd::body_angular_velocity_from_momentum(s.pi_body, inertia.J_inv));
+}
+
+// The paper's two-frame state at frame k from the measurements of k - 1 and k.
+rbd::RigidBodyState two_frame(const rbd::Mat3& R_prev, const rbd::Mat3& R, const Scene& scene) {
+  rbd::Vec3 omega{};
+  EXPECT_EQ(rbd::body_angular_velocity(R_prev, R, scene.config.dt, &omega), rbd::Status::kOk);
+  rbd::Quat q{};
+  EXPECT_EQ(rbd::shepperd_quaternion(R, &q), rbd::Status::kOk);
+  return {q, rbd::body_momentum_from_angular_velocity(omega, scene.inertia.J)};
+}
+
+// The filter started from the two-frame state of frames 0 and 1, with the
+// two-frame rate's own uncertainty: sqrt(2) sigma / dt per axis, times J.
+rbd::AttitudeFilter started(const std::vector<rbd::Mat3>& R, const Scene& scene) {
+  const float sigma_pi = 1.41421356f * kSigma / scene.config.dt * (1.0f / 2.1f);
+  rbd::AttitudeFilter f{};
+  EXPECT_EQ(rbd::filter_init(two_frame(R[0], R[1], scene), kSigma, sigma_pi, &f), rbd::Status::kOk);
+  return f;
+}
+
+// Runs the filter from frame 1 to frame last; frames where drop(i) are missing.
+template <typename Drop>
+void run(const std::vector<rbd::Mat3>& R, const Scene& scene, std::uint32_t last, Drop drop, rbd::AttitudeFilter* f) {
+  for (std::uint32_t i = 2; i <= last; ++i) {
+    ASSERT_EQ(rbd::filter_propagate(scene.inertia, scene.config, noise(), f), rbd::Status::kOk) << i;
+    if (drop(i)) continue;
+    ASSERT_EQ(rbd::filter_update(R[i], noise(), f, nullptr), rbd::Status::kOk) << i;
+  }
+}
+
+struct Errors {
+  double rate_filter = 0.0, rate_two_frame = 0.0;  // |omega - omega_true| / |omega_true|, mean over sequences
+  double predicted_filter = 0.0, predicted_two_frame = 0.0;  // 30-step mean attitude error (deg)
+  double rate_fit = 0.0, predicted_fit = 0.0;  // the batch state fit of every frame seen (rbd/state_fit.h)
+};
+
+// Over 8 noise sequences: the rate after frame `last` and the 30-step
+// prediction from it, filter against the two-frame state of frames last - 1, last.
+template <typename Drop>
+Errors compare(std::uint32_t last, Drop drop) {
+  const Scene scene;
+  const std::uint32_t horizon = 30;
+  const auto truth = scene.states(last + 1 + horizon);
+  Errors e;
+  const int sequences = 8;
+  for (int k = 0; k < sequences; ++k) {
+    std::vector<rbd::Mat3> R;
+    for (std::uint32_t i = 0; i <= last; ++i) R.push_back(measured(truth[i], i + 1000u * static_cast<std::uint32_t>(k)));
+    rbd::AttitudeFilter f = started(R, scene);
+    run(R, scene, last, drop, &f);
+    const rbd::RigidBodyState two = two_frame(R[last - 1], R[last], scene);
+    std::vector<rbd::Mat3> seen;
+    for (std::uint32_t i = 0; i <= last; ++i) {
+      if (i < 2 || !drop(i)) seen.push_back(R[i]);
+    }
+    rbd::StateFit fit{};
+    const bool dense = seen.size() == R.size();  // the fit takes consecutive frames only
+    if (dense) {
+      EXPECT_EQ(rbd::fit_state(seen.data(), static_cast<std::uint32_t>(seen.size()), scene.inertia, scene.config, &fit),
+                rbd::Status::kOk);
+    }
+    const Eigen::Vector3d w_true = omega_of(truth[last], scene.inertia);
+    e.rate_filter += (omega_of(f.estimate, scene.inertia) - w_true).norm() / w_true.norm() / sequences;
+    e.rate_two_frame += (omega_of(two, scene.inertia) - w_true).norm() / w_true.norm() / sequences;
+    if (dense) e.rate_fit += (omega_of(fit.last, scene.inertia) - w_true).norm() / w_true.norm() / sequences;
+    for (int which = 0; which < (dense ? 3 : 2); ++which) {
+      std::vector<rbd::RigidBodyState> out(horizon);
+      const rbd::RigidBodyState& from = which == 0 ? f.estimate : (which == 1 ? two : fit.last);
+      EXPECT_EQ(rbd::rollout(from, scene.inertia, scene.config, horizon, out.data(), horizon), rbd::Status::kOk);
+      double sum = 0.0;
+      for (std::uint32_t i = 0; i < horizon; ++i) {
+        sum += kRadToDeg * rotation_angle_between(to_eigen(rbd::quat_to_matrix(out[i].inertial_q_body)),
+                                                  to_eigen(rbd::quat_to_matrix(truth[last + 1 + i].inertial_q_body)));
+      }
+      (which == 0 ? e.predicted_filter : (which == 1 ? e.predicted_two_frame : e.predicted_fit)) +=
+          sum / horizon / sequences;
+    }
+  }
+  return e;
+}
+
+TEST(AttitudeFilter, TransitionMatrixIsTheDynamicsLinearisation) {
+  const Scene scene;
+  const float h = 5e-4f;
+  float Phi[rbd::kFilterStates][rbd::kFilterStates];
+  rbd::filter_transition(scene.initial.pi_body, scene.inertia.J_inv, h, Phi);
+  // Perturb the state by a small error x, step both by RK4, and read the
+  // difference back in the error coordinates: it should be Phi x.
+  const double eps = 1e-3;
+  for (int col = 0; col < rbd::kFilterStates; ++col) {
+    float x[rbd::kFilterStates] = {};
+    x[col] = static_cast<float>(col < 3 ? eps : eps * 20.0);  // momentum errors on the momentum's scale
+    rbd::Quat dq{};
+    ASSERT_EQ(rbd::quat_normalize({1.0f, 0.5f * x[0], 0.5f * x[1], 0.5f * x[2]}, &dq), rbd::Status::kOk);
+    const rbd::RigidBodyState perturbed{rbd::quat_mul(scene.initial.inertial_q_body, dq),
+                                        rbd::add(scene.initial.pi_body, {x[3], x[4], x[5]})};
+    rbd::RigidBodyState a{}, b{};
+    ASSERT_EQ(rbd::rk4_step(scene.initial, scene.inertia.J_inv, h, &a), rbd::Status::kOk);
+    ASSERT_EQ(rbd::rk4_step(perturbed, scene.inertia.J_inv, h, &b), rbd::Status::kOk);
+    const Eigen::Quaterniond e = to_eigen(a.inertial_q_body).conjugate() * to_eigen(b.inertial_q_body);
+    const Eigen::Vector3d a_err = 2.0 * e.vec() / e.w();
+    const Eigen::Vector3d pi_err = to_eigen(b.pi_body) - to_eigen(a.pi_body);
+    for (int row = 0; row < rbd::kFilterStates; ++row) {
+      const double got = row < 3 ? a_err[row] : pi_err[row - 3];
+      const double want = static_cast<double>(Phi[row][col]) * x[col];
+      EXPECT_NEAR(got, want, 0.02 * std::fabs(static_cast<double>(x[col])) + 1e-6) << row << " " << col;
+    }
+  }
+}
+
+TEST(AttitudeFilter, BetweenMeasurementsItsEstimateIsTheRollout) {
+  const Scene scene;
+  rbd::AttitudeFilter f{};
+  ASSERT_EQ(rbd::filter_init(scene.initial, 0.01f, 0.1f, &f), rbd::Status::kOk);
+  const std::uint32_t n = 25;
+  std::vector<rbd::RigidBodyState> out(n);
+  ASSERT_EQ(rbd::rollout(scene.initial, scene.inertia, scene.config, n, out.data(), n), rbd::Status::kOk);
+  for (std::uint32_t i = 0; i < n; ++i) {
+    ASSERT_EQ(rbd::filter_propagate(scene.inertia, scene.config, noise(), &f), rbd::Status::kOk);
+    EXPECT_EQ(std::memcmp(&f.estimate, &out[i], sizeof(rbd::RigidBodyState)), 0) << i;
+  }
+  EXPECT_EQ(f.steps_since_update, n);
+  EXPECT_EQ(f.updates, 0u);
+  // The attitude's uncertainty grows without measurements.
+  EXPECT_GT(f.P[0][0] + f.P[1][1] + f.P[2][2], 3.0f * 0.01f * 0.01f);
+}
+
+TEST(AttitudeFilter, FindsTheRateFarBetterThanTheTwoFrameEstimate) {
+  const Errors after10 = compare(11, [](std::uint32_t) { return false; });
+  std::printf("after 10 frames: rate error filter %.3f, two-frame %.3f (relative)\n", after10.rate_filter,
+              after10.rate_two_frame);
+  EXPECT_LT(after10.rate_filter, 0.5 * after10.rate_two_frame);
+  const Errors after20 = compare(20, [](std::uint32_t) { return false; });
+  std::printf("after 20 frames: rate error filter %.3f, batch fit %.3f; 30-step prediction filter %.2f deg, "
+              "batch fit %.2f deg, two-frame %.2f deg\n", after20.rate_filter, after20.rate_fit,
+              after20.predicted_filter, after20.predicted_fit, after20.predicted_two_frame);
+  EXPECT_LT(after20.predicted_filter, 0.5 * after20.predicted_two_frame);
+  // A filter, not a smoother: near the batch fit of the same 21 frames, not below it.
+  EXPECT_LT(after20.predicted_filter, 1.5 * after20.predicted_fit);
+}
+
+TEST(AttitudeFilter, TracksWithOneFrameInFiveMissing) {
+  const Errors e = compare(20, [](std::uint32_t i) { return i % 5 == 0; });
+  std::printf("20 %% of frames missing: rate error filter %.3f, two-frame %.3f; 30-step %.2f deg against %.2f deg\n",
+              e.rate_filter, e.rate_two_frame, e.predicted_filter, e.predicted_two_frame);
+  EXPECT_LT(e.rate_filter, 0.5 * e.rate_two_frame);
+  EXPECT_LT(e.predicted_filter, 0.5 * e.predicted_two_frame);
+}
+
+TEST(AttitudeFilter, GatesOutAHalfTurnAndAFarOffFrameWithoutMoving) {
+  const Scene scene;
+  const std::uint32_t last = 20;
+  const auto truth = scene.states(last + 3);
+  std::vector<rbd::Mat3> R;
+  for (std::uint32_t i = 0; i <= last + 2; ++i) R.push_back(measured(truth[i], i));
+  rbd::AttitudeFilter f = started(R, scene);
+  run(R, scene, last, [](std::uint32_t) { return false; }, &f);
+  ASSERT_EQ(rbd::filter_propagate(scene.inertia, scene.config, noise(), &f), rbd::Status::kOk);
+  const rbd::AttitudeFilter before = f;
+  // A half turn about the body's x axis (a face confused), then 30 degrees off.
+  const rbd::Mat3 flip = rbd::matmul(R[last + 1], rbd::Mat3{{{1, 0, 0}, {0, -1, 0}, {0, 0, -1}}});
+  const float c = std::cos(0.5236f), s = std::sin(0.5236f);
+  const rbd::Mat3 off = rbd::matmul(R[last + 1], rbd::Mat3{{{c, -s, 0}, {s, c, 0}, {0, 0, 1}}});
+  for (const rbd::Mat3& bad : {flip, off}) {
+    rbd::FilterInnovation info{};
+    ASSERT_EQ(rbd::filter_update(bad, noise(), &f, &info), rbd::Status::kOk);
+    EXPECT_FALSE(info.accepted);
+    EXPECT_GT(info.mahalanobis2, noise().gate);
+    EXPECT_EQ(std::memcmp(&f.estimate, &before.estimate, sizeof f.estimate), 0);
+    EXPECT_EQ(std::memcmp(f.P, before.P, sizeof f.P), 0);
+  }
+  EXPECT_EQ(f.rejected, before.rejected + 2u);
+  rbd::FilterInnovation info{};
+  ASSERT_EQ(rbd::filter_update(R[last + 1], noise(), &f, &info), rbd::Status::kOk);
+  EXPECT_TRUE(info.accepted);
+  EXPECT_LT(info.mahalanobis2, noise().gate);
+  EXPECT_EQ(f.updates, before.updates + 1u);
+  EXPECT_EQ(f.steps_since_update, 0u);
+  EXPECT_EQ(f.rejected, 2u);  // no good frame of the 20 was gated out
+}
+
+TEST(AttitudeFilter, CovarianceStaysSymmetricPositiveDefinite) {
+  const Scene scene;
+  const std::uint32_t last = 100;
+  const auto truth = scene.states(last + 1);
+  std::vector<rbd::Mat3> R;
+  for (std::uint32_t i = 0; i <= last; ++i) R.push_back(measured(truth[i], 7u * i));
+  rbd::AttitudeFilter f = started(R, scene);
+  double first_trace = 0.0;
+  for (std::uint32_t i = 2; i <= last; ++i) {
+    ASSERT_EQ(rbd::filter_propagate(scene.inertia, scene.config, noise(), &f), rbd::Status::kOk);
+    ASSERT_EQ(rbd::filter_update(R[i], noise(), &f, nullptr), rbd::Status::kOk);
+    Eigen::Matrix<double, 6, 6> P;
+    for (int r = 0; r < 6; ++r) {
+      for (int c = 0; c < 6; ++c) {
+        ASSERT_EQ(f.P[r][c], f.P[c][r]);
+        P(r, c) = static_cast<double>(f.P[r][c]);
+      }
+    }
+    const Eigen::LLT<Eigen::Matrix<double, 6, 6>> cholesky(P);
+    ASSERT_EQ(cholesky.info(), Eigen::Success) << i;
+    if (i == 2) first_trace = P.trace();
+  }
+  EXPECT_EQ(f.updates, last - 1);
+  EXPECT_EQ(f.rejected, 0u);
+  // The attitude's uncertainty settles below the measurement's.
+  EXPECT_LT(f.P[0][0] + f.P[1][1] + f.P[2][2], 3.0f * kSigma * kSigma);
+  EXPECT_LT(static_cast<double>(f.P[3][3] + f.P[4][4] + f.P[5][5]), first_trace);
+}
+
+TEST(AttitudeFilter, BadArgumentsGetStatuses) {
+  const Scene scene;
+  rbd::AttitudeFilter f{};
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_EQ(rbd::filter_init(scene.initial, 0.01f, 0.1f, nullptr), rbd::Status::kInvalidArgument);
+  EXPECT_EQ(rbd::filter_init(scene.initial, 0.0f, 0.1f, &f), rbd::Status::kNotPositiveDefinite);
+  EXPECT_EQ(rbd::filter_init(scene.initial, 0.01f, nan, &f), rbd::Status::kNotFinite);
+  rbd::RigidBodyState zero = scene.initial;
+  zero.inertial_q_body = {0.0f, 0.0f, 0.0f, 0.0f};
+  EXPECT_EQ(rbd::filter_init(zero, 0.01f, 0.1f, &f), rbd::Status::kZeroNorm);
+  ASSERT_EQ(rbd::filter_init(scene.initial, 0.01f, 0.1f, &f), rbd::Status::kOk);
+  const rbd::AttitudeFilter before = f;
+  rbd::FilterNoise bad = noise();
+  bad.gate = 0.0f;
+  EXPECT_EQ(rbd::check_filter_noise(bad), rbd::Status::kInvalidArgument);
+  EXPECT_EQ(rbd::filter_propagate(scene.inertia, scene.config, bad, &f), rbd::Status::kInvalidArgument);
+  bad = noise();
+  bad.measurement_sigma = nan;
+  EXPECT_EQ(rbd::filter_update(rbd::identity(), bad, &f, nullptr), rbd::Status::kNotFinite);
+  EXPECT_EQ(rbd::filter_propagate(scene.inertia, {1e-3f, 0}, noise(), &f), rbd::Status::kInvalidArgument);
+  EXPECT_EQ(rbd::filter_propagate(scene.inertia, {0.0f, 1}, noise(), &f), rbd::Status::kNonPositiveTimeStep);
+  EXPECT_EQ(rbd::filter_propagate(scene.inertia, scene.config, noise(), nullptr), rbd::Status::kInvalidArgument);
+  rbd::Mat3 R = rbd::identity();
+  R.m[1][2] = nan;
+  EXPECT_EQ(rbd::filter_update(R, noise(), &f, nullptr), rbd::Status::kNotFinite);
+  EXPECT_EQ(rbd::filter_update(rbd::identity(), noise(), nullptr, nullptr), rbd::Status::kInvalidArgument);
+  // A rate beyond RK4's step is refused, as by rollout().
+  rbd::AttitudeFilter fast = f;
+  fast.estimate.pi_body = rbd::scale(fast.estimate.pi_body, 1e4f);
+  EXPECT_EQ(rbd::filter_propagate(scene.inertia, scene.config, noise(), &fast), rbd::Status::kRateOutOfRange);
+  EXPECT_EQ(std::memcmp(&f, &before, sizeof f), 0);
+}
+
+}  // namespace
