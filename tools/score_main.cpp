@@ -20,7 +20,9 @@
 #include "frame_io.h"
 #include "model_file.h"
 #include "npy.h"
+#include "rbd/attitude_filter.h"
 #include "rbd/predictor.h"
+#include "rbd/state_fit.h"
 #include "rbd/so3.h"
 
 namespace {
@@ -65,6 +67,10 @@ struct TrajectoryScore {
   std::vector<double> mse_per_step;
   double mse = 0.0, hold = 0.0;
   std::vector<Image> strip_truth, strip_pred;
+  std::uint32_t filter_rejected = 0;
+  // The estimated body rate (latent body frame) and the true one (the
+  // dataset's body frame) at the frame the state is estimated for.
+  Eigen::Vector3d omega_estimated = Eigen::Vector3d::Zero(), omega_true = Eigen::Vector3d::Zero();
   bool refused(rbd::Status st, const char* call) {
     if (rbd::ok(st)) return false;
     status = st;
@@ -73,10 +79,106 @@ struct TrajectoryScore {
   }
 };
 
+// How the state at the last seen frame is estimated from N >= 3 frames.
+struct FilterSettings {
+  bool enabled = false;            // the attitude filter instead of the batch fit
+  float sigma_rad = 0.07f;         // the encoder's attitude error per axis, 1 sigma
+  std::uint32_t drop_every = 0;    // frames t >= acquire_frames with t % drop_every == 0 are missing (0: none)
+  std::uint32_t acquire_frames = 5;  // the batch fit's frames that start the filter (>= 3)
+};
+
+// The state at frame seen.size() - 1 from the attitude filter
+// (rbd/attitude_filter.h). It acquires the body with the batch state fit
+// (rbd/state_fit.h: robust, several starts) of frames 0 .. K-1, K =
+// fs.acquire_frames (more where that fit's rate is beyond RK4's step), with
+// the covariance of a K-frame straight-line fit (below); then it propagates frame by
+// frame and updates with each frame not dropped. After kReacquireAfter
+// measurements in a row are gated out, either the body is lost (its rate far
+// off) or a stretch of faces is confused: it acquires the body again by the
+// batch fit of every frame since the last missing one (at least K), whose
+// robust cost tells the two apart, where the fit's rate is one RK4 can follow.
+// *rejected counts the measurements the gate refused.
+constexpr std::uint32_t kReacquireAfter = 3;
+rbd::Status acquire(const rbd::Model& m, const rbd::Mat3* frames, std::uint32_t K, float sigma_rad,
+                    rbd::AttitudeFilter* f) {
+  rbd::StateFit fit{};
+  rbd::Status st = rbd::fit_state(frames, K, m.inertia, m.integrator, &fit);
+  if (rbd::ok(st)) {
+    st = rbd::check_step_rotation(fit.last.pi_body, m.inertia.J_inv,
+                                  m.integrator.dt / static_cast<float>(m.integrator.substeps));
+  }
+  if (!rbd::ok(st)) return st;
+  // The covariance of a straight-line fit to K frames of independent errors
+  // sigma per axis, at its last frame: attitude (1/K + 3 (K-1) / (K (K+1)))
+  // sigma^2, rotation per frame 12 / (K (K^2 - 1)) sigma^2, their covariance
+  // 6 / (K (K+1)) sigma^2; the momentum is J times the rate per frame / dt.
+  const double k = K, s2 = static_cast<double>(sigma_rad) * sigma_rad, dt = m.integrator.dt;
+  const double var_a = s2 * (1.0 / k + 3.0 * (k - 1.0) / (k * (k + 1.0)));
+  const double var_w = s2 * 12.0 / (k * (k * k - 1.0)) / (dt * dt);
+  const double cov_aw = s2 * 6.0 / (k * (k + 1.0)) / dt;
+  rbd::Status init = rbd::filter_init(fit.last, sigma_rad, sigma_rad, f);
+  if (!rbd::ok(init)) return init;
+  const rbd::Mat3& J = m.inertia.J;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      double jj = 0.0;  // (J J^T)_ij
+      for (int l = 0; l < 3; ++l) jj += static_cast<double>(J.m[i][l]) * J.m[j][l];
+      f->P[i][j] = static_cast<float>(i == j ? var_a : 0.0);
+      f->P[i][3 + j] = static_cast<float>(cov_aw * J.m[j][i]);  // Cov(a, Pi) = Cov(a, w) J^T
+      f->P[3 + i][j] = static_cast<float>(cov_aw * J.m[i][j]);
+      f->P[3 + i][3 + j] = static_cast<float>(var_w * jj);
+    }
+  }
+  return rbd::Status::kOk;
+}
+rbd::Status filtered_state(const rbd::Model& m, const std::vector<rbd::Mat3>& seen, const FilterSettings& fs,
+                           rbd::RigidBodyState* out, std::uint32_t* rejected) {
+  // The first acquisition takes frames 0 .. K-1, or more where the fit of
+  // those has a rate RK4 cannot follow (a confused face among them).
+  const auto N = static_cast<std::uint32_t>(seen.size());
+  const std::uint32_t K = std::min(fs.acquire_frames, N);
+  std::uint32_t first = K;
+  rbd::AttitudeFilter f{};
+  rbd::Status st = acquire(m, seen.data(), first, fs.sigma_rad, &f);
+  while (!rbd::ok(st) && first < std::min(N, rbd::kMaxFitFrames)) {
+    st = acquire(m, seen.data(), ++first, fs.sigma_rad, &f);
+  }
+  const rbd::FilterNoise noise{fs.sigma_rad, 1e-6f, 1e-6f, rbd::kFilterGateChi2_3dof_999};
+  std::uint32_t in_a_row = 0, gated = 0;
+  std::size_t last_drop = 0;  // the last missing frame (0: none yet)
+  for (std::size_t t = first; rbd::ok(st) && t < seen.size(); ++t) {
+    st = rbd::filter_propagate(m.inertia, m.integrator, noise, &f);
+    if (!rbd::ok(st)) break;
+    if (fs.drop_every != 0 && t % fs.drop_every == 0) {
+      last_drop = t;
+      continue;
+    }
+    rbd::FilterInnovation info{};
+    st = rbd::filter_update(seen[t], noise, &f, &info);
+    in_a_row = info.accepted ? 0 : in_a_row + 1;
+    gated += info.accepted ? 0 : 1;
+    const std::size_t since = last_drop == 0 ? 0 : last_drop + 1;  // the first frame of the measured run
+    if (rbd::ok(st) && in_a_row >= kReacquireAfter && t + 1 - since >= K) {
+      rbd::AttitudeFilter again{};
+      const auto n = static_cast<std::uint32_t>(std::min<std::size_t>(t + 1 - since, rbd::kMaxFitFrames));
+      if (rbd::ok(acquire(m, seen.data() + (t + 1 - n), n, fs.sigma_rad, &again))) {
+        f = again;
+        in_a_row = 0;
+      }
+    }
+  }
+  *out = f.estimate;
+  *rejected = gated;
+  return st;
+}
+
 struct ScoringContext {
+  const rbd::Model* model;
+  FilterSettings filter;
   rbd::Predictor* predictor;
   std::function<const std::uint8_t*(std::int64_t, std::int64_t)> frame;
   std::function<Eigen::Matrix3d(std::int64_t, std::int64_t)> true_R;
+  std::function<Eigen::Vector3d(std::int64_t, std::int64_t)> true_omega;
   std::size_t image_bytes;
   std::uint32_t observe, horizon;
 };
@@ -99,9 +201,17 @@ TrajectoryScore score_trajectory(const ScoringContext& c, std::int64_t k, bool k
       return r;
     }
     skip = 1;
+  } else if (c.filter.enabled) {
+    rbd::RigidBodyState x{};
+    if (r.refused(filtered_state(*c.model, seen, c.filter, &x, &r.filter_rejected), "attitude filter")) return r;
+    s.inertial_q_body = x.inertial_q_body;
+    s.pi_body = x.pi_body;
   } else if (r.refused(c.predictor->estimate_state_fitted(seen.data(), c.observe, &s), "estimate_state_fitted")) {
     return r;
   }
+  const rbd::Vec3 w = rbd::body_angular_velocity_from_momentum(s.pi_body, c.model->inertia.J_inv);
+  r.omega_estimated = Eigen::Vector3d(w.x, w.y, w.z);
+  r.omega_true = c.true_omega(k, c.observe == 2 ? 0 : c.observe - 1);
   // future[skip + j - 1] is the state at frame observe + j - 1.
   std::vector<rbd::RigidBodyState> future(c.horizon + 1);
   if (r.refused(c.predictor->rollout(s.state(), c.horizon + skip, future.data(), c.horizon + 1), "rollout")) return r;
@@ -162,13 +272,40 @@ int main(int argc, char** argv) {
                  "frames seen per trajectory: 2, the paper's two-frame estimate, or N >= 3, the state fitted to N frames")
       ->check(CLI::Range(2u, rbd::kMaxFitFrames))
       ->capture_default_str();
+  std::string estimator = "fit";
+  double filter_sigma_deg = 4.0;
+  FilterSettings filter;
+  app.add_option("--estimator", estimator,
+                 "with --observe N >= 3: fit (the batch state fit, estimate_state_fitted) or filter (the attitude "
+                 "filter over the N frames, rbd/attitude_filter.h)")
+      ->check(CLI::IsMember({"fit", "filter"}))
+      ->capture_default_str();
+  app.add_option("--filter-sigma-deg", filter_sigma_deg, "with --estimator filter: the encoder's attitude error per axis")
+      ->check(CLI::Range(0.01, 90.0))
+      ->capture_default_str();
+  app.add_option("--drop-every", filter.drop_every,
+                 "with --estimator filter: frames t >= 2 with t % K == 0 are missing (5: 20 % of the frames; 0: none)")
+      ->check(CLI::Range(0u, 1000u))
+      ->capture_default_str();
+  app.add_option("--acquire-frames", filter.acquire_frames,
+                 "with --estimator filter: the first K frames start it through the batch state fit (3 <= K <= N)")
+      ->check(CLI::Range(3u, rbd::kMaxFitFrames))
+      ->capture_default_str();
   app.add_option("--strip", strip_path, "write a PNG strip (truth over prediction) of one trajectory");
   app.add_option("--strip-traj", strip_traj, "which scored trajectory --strip shows (0: the first)")
       ->capture_default_str();
   app.add_option("--json", json_path, "also write the scores to this file");
   app.add_option("--row", row_label, "print one table row, labelled LABEL, instead of the report");
   CLI11_PARSE(app, argc, argv);
+  filter.enabled = estimator == "filter";
+  filter.sigma_rad = static_cast<float>(filter_sigma_deg / kRadToDeg);
   try {
+    if (filter.enabled && observe < 3) throw std::runtime_error("--estimator filter needs --observe N >= 3");
+    if (!filter.enabled && filter.drop_every != 0) throw std::runtime_error("--drop-every needs --estimator filter");
+    if (filter.enabled && filter.acquire_frames > observe) {
+      throw std::runtime_error("--acquire-frames " + std::to_string(filter.acquire_frames) + " above --observe " +
+                               std::to_string(observe));
+    }
     const rbd::tools::ModelFile f(model_path);
     if (f.status != rbd::Status::kOk) {
       std::fprintf(stderr, "rbd-score: %s: invalid model: %s\n", model_path.c_str(), f.describe_failure().c_str());
@@ -235,7 +372,15 @@ int main(int argc, char** argv) {
     std::vector<double> mse_per_step(horizon, 0.0);
     std::vector<Eigen::Matrix3d> encoded, encoded_truth, predicted, predicted_truth;
     nlohmann::json failed = nlohmann::json::array();
-    const ScoringContext ctx{&predictor, frame, true_R, image_bytes, observe, horizon};
+    const rbd::host::NpyFile omegas(dataset + "/omega.npy");
+    omegas.require_shape({n, frames, 3});
+    auto true_omega = [&](std::int64_t k, std::int64_t t) {
+      const double* w = omegas.as_float64() + (k * frames + t) * 3;
+      return Eigen::Vector3d(w[0], w[1], w[2]);
+    };
+    const ScoringContext ctx{&m, filter, &predictor, frame, true_R, true_omega, image_bytes, observe, horizon};
+    std::vector<Eigen::Vector3d> omega_estimated, omega_true;
+    std::uint64_t filter_rejected = 0;
     for (std::int64_t i = 0; i < count; ++i) {
       const std::int64_t k = scored[static_cast<std::size_t>(i)];
       const TrajectoryScore r = score_trajectory(ctx, k, !strip_path.empty() && i == strip_traj);
@@ -245,6 +390,9 @@ int main(int argc, char** argv) {
         failed.push_back({{"trajectory", k}, {"call", r.failed_call}, {"status", rbd::status_name(r.status)}});
         continue;
       }
+      filter_rejected += r.filter_rejected;
+      omega_estimated.push_back(r.omega_estimated);
+      omega_true.push_back(r.omega_true);
       append(&encoded, r.encoded);
       append(&encoded_truth, r.encoded_truth);
       append(&predicted, r.predicted);
@@ -268,6 +416,18 @@ int main(int argc, char** argv) {
     for (std::size_t i = horizon - 1; i < pred_err.size(); i += horizon) last_err.push_back(pred_err[i] * kRadToDeg);
     std::vector<double> pred_err_deg;
     for (double e : pred_err) pred_err_deg.push_back(e * kRadToDeg);
+    // The rate error in the latent body frame: latent ~ A truth C^T makes the
+    // latent body rate C omega_true.
+    std::vector<double> rate_rel, rate_deg_per_frame;
+    for (std::size_t i = 0; i < omega_true.size(); ++i) {
+      const Eigen::Vector3d d = omega_estimated[i] - alignment.C * omega_true[i];
+      rate_rel.push_back(d.norm() / std::max(omega_true[i].norm(), 1e-12));
+      rate_deg_per_frame.push_back(d.norm() * m.integrator.dt * kRadToDeg);
+    }
+    std::vector<double> rate_sorted = rate_rel;
+    std::sort(rate_sorted.begin(), rate_sorted.end());
+    const MeanStd rate = mean_std(rate_rel);
+    const MeanStd rate_deg = mean_std(rate_deg_per_frame);
     const MeanStd mse = mean_std(mse_per_traj);
     const MeanStd att = mean_std(pred_err_deg);
     const MeanStd hold = mean_std(hold_per_traj);
@@ -300,11 +460,22 @@ int main(int argc, char** argv) {
     j["horizon"] = horizon;
     j["pixel_mse_x1e3"] = {{"mean", mse.mean}, {"std", mse.std}};
     j["observed_frames"] = observe;
+    j["estimator"] = observe == 2 ? "two frames" : estimator;
+    if (filter.enabled) {
+      j["filter"] = {{"sigma_deg", filter_sigma_deg}, {"drop_every", filter.drop_every},
+                     {"acquire_frames", filter.acquire_frames},
+                     {"gate", rbd::kFilterGateChi2_3dof_999}, {"measurements_rejected", filter_rejected}};
+    }
     j["hold_last_seen_pixel_mse_x1e3"] = {{"mean", hold.mean}, {"std", hold.std}};
     if (observe == 2) j["hold_frame_1_pixel_mse_x1e3"] = {{"mean", hold.mean}, {"std", hold.std}};
     std::vector<double> per_step;
     for (double e : mse_per_step) per_step.push_back(1e3 * e / static_cast<double>(n_scored));
     j["pixel_mse_x1e3_per_step"] = per_step;
+    j["rate_error"] = {{"relative_mean", rate.mean},
+                       {"relative_median", rate_sorted[rate_sorted.size() / 2]},
+                       {"deg_per_frame_mean", rate_deg.mean},
+                       {"at_frame", observe == 2 ? 0 : observe - 1},
+                       {"definition", "|omega_estimated - C omega_true| / |omega_true|, C the alignment's body rotation"}};
     j["attitude_error_deg"] = {{"encoder_mean", alignment.mean_rad * kRadToDeg},
                                {"encoder_median", alignment.median_rad * kRadToDeg},
                                {"predicted_mean", att.mean},
@@ -321,12 +492,21 @@ int main(int argc, char** argv) {
     } else {
       std::printf("%s on %s: %lld trajectories, frames %u..%u predicted from %s\n", model_path.c_str(), dataset.c_str(),
                   static_cast<long long>(n_scored), observe, observe + horizon - 1,
-                  observe == 2 ? "frames 0 and 1" : ("the state fitted to frames 0.." + std::to_string(observe - 1)).c_str());
+                  observe == 2 ? "frames 0 and 1"
+                  : filter.enabled ? ("the attitude filter over frames 0.." + std::to_string(observe - 1)).c_str()
+                                   : ("the state fitted to frames 0.." + std::to_string(observe - 1)).c_str());
+      if (filter.enabled) {
+        std::printf("  filter                  sigma %.2f deg, every %u-th frame missing, %llu measurements gated out\n",
+                    filter_sigma_deg, filter.drop_every, static_cast<unsigned long long>(filter_rejected));
+      }
       std::printf("  pixel MSE x1e3          %.3f +- %.3f (frame %u held still: %.3f)\n", mse.mean, mse.std, observe - 1,
                   hold.mean);
       std::printf("  attitude error (deg)    encoder mean %.2f median %.2f, predicted mean %.2f, at frame %u %.2f\n",
                   alignment.mean_rad * kRadToDeg, alignment.median_rad * kRadToDeg, att.mean, observe + horizon - 1,
                   att_last.mean);
+      std::printf("  body rate error         %.1f %% of the rate (median %.1f %%), %.2f deg per frame, at frame %u\n",
+                  100.0 * rate.mean, 100.0 * rate_sorted[rate_sorted.size() / 2], rate_deg.mean,
+                  observe == 2 ? 0u : observe - 1);
       if (!failed.empty()) {
         std::printf("  refused by the runtime  %zu of %lld trajectories (not in the scores above):", failed.size(),
                     static_cast<long long>(count));

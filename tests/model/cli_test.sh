@@ -91,6 +91,25 @@ hold_of() { tr -d ' \n' < "$1" | sed -n 's/.*"hold_last_seen_pixel_mse_x1e3":{"m
   || fail "score --observe 5 holds the same frame as --observe 2"
 out=$("$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 8 --observe 1 2>&1); rc=$?
 [ $rc -ne 0 ] || fail "--observe 1 accepted: $out"
+# --estimator filter: acquired by the fit of the whole window it is the fit,
+# to the bit; over more frames it tracks, and reports the rate error.
+"$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 6 --observe 5 --estimator filter \
+  --acquire-frames 5 --json "$work/filter5.json" >/dev/null || fail "score --estimator filter --observe 5"
+score_mse() { tr -d ' \n' < "$1" | sed -n 's/.*"pixel_mse_x1e3":{"mean":\([-0-9.eE+]*\).*/\1/p'; }
+[ -n "$(score_mse "$work/filter5.json")" ] && [ "$(score_mse "$work/filter5.json")" = "$(score_mse "$work/score5.json")" ] \
+  || fail "the filter acquired over the whole window differs from the fit"
+"$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 3 --observe 8 --estimator filter \
+  --acquire-frames 3 --drop-every 4 --json "$work/filter8.json" >/dev/null || fail "score --estimator filter --observe 8"
+python3 - "$work/filter8.json" <<'PY' || fail "score --estimator filter: json"
+import json, sys
+d = json.load(open(sys.argv[1]))
+assert d["estimator"] == "filter" and d["filter"]["drop_every"] == 4 and d["filter"]["acquire_frames"] == 3, d.get("filter")
+assert d["rate_error"]["at_frame"] == 7 and d["rate_error"]["relative_mean"] >= 0.0
+PY
+for bad in "--observe 2 --estimator filter" "--observe 5 --drop-every 3" "--observe 5 --estimator filter --acquire-frames 6"; do
+  out=$("$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 3 $bad 2>&1); rc=$?
+  [ $rc -ne 0 ] || fail "score $bad accepted: $out"
+done
 echo '{"test": [7]}' > "$work/bad_split.json"
 out=$("$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 8 --split-file "$work/bad_split.json" 2>&1); rc=$?
 [ $rc -eq 1 ] && echo "$out" | grep -q "outside" || fail "split outside the dataset: rc=$rc: $out"
