@@ -18,6 +18,7 @@ add_library(rbd_runtime STATIC
   src/dynamics.cpp
   src/state_fit.cpp
   src/attitude_filter.cpp
+  src/attitude_tracker.cpp
   src/model.cpp
   src/network.cpp
   src/predictor.cpp

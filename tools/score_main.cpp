@@ -20,7 +20,7 @@
 #include "frame_io.h"
 #include "model_file.h"
 #include "npy.h"
-#include "rbd/attitude_filter.h"
+#include "rbd/attitude_tracker.h"
 #include "rbd/predictor.h"
 #include "rbd/state_fit.h"
 #include "rbd/so3.h"
@@ -84,91 +84,32 @@ struct FilterSettings {
   bool enabled = false;            // the attitude filter instead of the batch fit
   float sigma_rad = 0.07f;         // the encoder's attitude error per axis, 1 sigma
   std::uint32_t drop_every = 0;    // frames t >= acquire_frames with t % drop_every == 0 are missing (0: none)
-  std::uint32_t acquire_frames = 5;  // the batch fit's frames that start the filter (>= 3)
+  std::uint32_t acquire_frames = 5;  // the batch fit's frames that start the filter (3 .. rbd::kTrackerHistory)
 };
 
-// The state at frame seen.size() - 1 from the attitude filter
-// (rbd/attitude_filter.h). It acquires the body with the batch state fit
-// (rbd/state_fit.h: robust, several starts) of frames 0 .. K-1, K =
-// fs.acquire_frames (more where that fit's rate is beyond RK4's step), with
-// the covariance of a K-frame straight-line fit (below); then it propagates frame by
-// frame and updates with each frame not dropped. After kReacquireAfter
-// measurements in a row are gated out, either the body is lost (its rate far
-// off) or a stretch of faces is confused: it acquires the body again by the
-// batch fit of every frame since the last missing one (at least K), whose
-// robust cost tells the two apart, where the fit's rate is one RK4 can follow.
-// *rejected counts the measurements the gate refused.
-constexpr std::uint32_t kReacquireAfter = 3;
-rbd::Status acquire(const rbd::Model& m, const rbd::Mat3* frames, std::uint32_t K, float sigma_rad,
-                    rbd::AttitudeFilter* f) {
-  rbd::StateFit fit{};
-  rbd::Status st = rbd::fit_state(frames, K, m.inertia, m.integrator, &fit);
-  if (rbd::ok(st)) {
-    st = rbd::check_step_rotation(fit.last.pi_body, m.inertia.J_inv,
-                                  m.integrator.dt / static_cast<float>(m.integrator.substeps));
-  }
-  if (!rbd::ok(st)) return st;
-  // The covariance of a straight-line fit to K frames of independent errors
-  // sigma per axis, at its last frame: attitude (1/K + 3 (K-1) / (K (K+1)))
-  // sigma^2, rotation per frame 12 / (K (K^2 - 1)) sigma^2, their covariance
-  // 6 / (K (K+1)) sigma^2; the momentum is J times the rate per frame / dt.
-  const double k = K, s2 = static_cast<double>(sigma_rad) * sigma_rad, dt = m.integrator.dt;
-  const double var_a = s2 * (1.0 / k + 3.0 * (k - 1.0) / (k * (k + 1.0)));
-  const double var_w = s2 * 12.0 / (k * (k * k - 1.0)) / (dt * dt);
-  const double cov_aw = s2 * 6.0 / (k * (k + 1.0)) / dt;
-  rbd::Status init = rbd::filter_init(fit.last, sigma_rad, sigma_rad, f);
-  if (!rbd::ok(init)) return init;
-  const rbd::Mat3& J = m.inertia.J;
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) {
-      double jj = 0.0;  // (J J^T)_ij
-      for (int l = 0; l < 3; ++l) jj += static_cast<double>(J.m[i][l]) * J.m[j][l];
-      f->P[i][j] = static_cast<float>(i == j ? var_a : 0.0);
-      f->P[i][3 + j] = static_cast<float>(cov_aw * J.m[j][i]);  // Cov(a, Pi) = Cov(a, w) J^T
-      f->P[3 + i][j] = static_cast<float>(cov_aw * J.m[i][j]);
-      f->P[3 + i][3 + j] = static_cast<float>(var_w * jj);
-    }
-  }
-  return rbd::Status::kOk;
-}
+// The state at frame seen.size() - 1 from the attitude tracker
+// (rbd/attitude_tracker.h: the filter, acquired by the batch fit of the
+// first fs.acquire_frames frames and again after three measurements in a
+// row are gated out), fed frame by frame; frames t >= 2 with
+// t % fs.drop_every == 0 are missing. *rejected counts the measurements the
+// gate refused.
 rbd::Status filtered_state(const rbd::Model& m, const std::vector<rbd::Mat3>& seen, const FilterSettings& fs,
                            rbd::RigidBodyState* out, std::uint32_t* rejected) {
-  // The first acquisition takes frames 0 .. K-1, or more where the fit of
-  // those has a rate RK4 cannot follow (a confused face among them).
-  const auto N = static_cast<std::uint32_t>(seen.size());
-  const std::uint32_t K = std::min(fs.acquire_frames, N);
-  std::uint32_t first = K;
-  rbd::AttitudeFilter f{};
-  rbd::Status st = acquire(m, seen.data(), first, fs.sigma_rad, &f);
-  while (!rbd::ok(st) && first < std::min(N, rbd::kMaxFitFrames)) {
-    st = acquire(m, seen.data(), ++first, fs.sigma_rad, &f);
-  }
-  const rbd::FilterNoise noise{fs.sigma_rad, 1e-6f, 1e-6f, rbd::kFilterGateChi2_3dof_999};
-  std::uint32_t in_a_row = 0, gated = 0;
-  std::size_t last_drop = 0;  // the last missing frame (0: none yet)
-  for (std::size_t t = first; rbd::ok(st) && t < seen.size(); ++t) {
-    st = rbd::filter_propagate(m.inertia, m.integrator, noise, &f);
-    if (!rbd::ok(st)) break;
-    if (fs.drop_every != 0 && t % fs.drop_every == 0) {
-      last_drop = t;
-      continue;
-    }
-    rbd::FilterInnovation info{};
-    st = rbd::filter_update(seen[t], noise, &f, &info);
-    in_a_row = info.accepted ? 0 : in_a_row + 1;
-    gated += info.accepted ? 0 : 1;
-    const std::size_t since = last_drop == 0 ? 0 : last_drop + 1;  // the first frame of the measured run
-    if (rbd::ok(st) && in_a_row >= kReacquireAfter && t + 1 - since >= K) {
-      rbd::AttitudeFilter again{};
-      const auto n = static_cast<std::uint32_t>(std::min<std::size_t>(t + 1 - since, rbd::kMaxFitFrames));
-      if (rbd::ok(acquire(m, seen.data() + (t + 1 - n), n, fs.sigma_rad, &again))) {
-        f = again;
-        in_a_row = 0;
-      }
+  rbd::TrackerConfig config = rbd::default_tracker_config();
+  config.noise.measurement_sigma = fs.sigma_rad;
+  config.acquire_frames = fs.acquire_frames;
+  rbd::AttitudeTracker tracker{};
+  rbd::Status st = rbd::tracker_init(config, &tracker);
+  for (std::size_t t = 0; rbd::ok(st) && t < seen.size(); ++t) {
+    if (fs.drop_every != 0 && t >= 2 && t % fs.drop_every == 0) {
+      st = rbd::tracker_miss(m.inertia, m.integrator, config, &tracker);
+    } else {
+      st = rbd::tracker_measure(seen[t], m.inertia, m.integrator, config, &tracker, nullptr);
     }
   }
-  *out = f.estimate;
-  *rejected = gated;
+  if (rbd::ok(st) && !tracker.acquired) st = rbd::Status::kNotInitialised;  // never acquired: no state
+  *out = tracker.filter.estimate;
+  *rejected = tracker.gated;
   return st;
 }
 
@@ -289,7 +230,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--acquire-frames", filter.acquire_frames,
                  "with --estimator filter: the first K frames start it through the batch state fit (3 <= K <= N)")
-      ->check(CLI::Range(3u, rbd::kMaxFitFrames))
+      ->check(CLI::Range(3u, rbd::kTrackerHistory))
       ->capture_default_str();
   app.add_option("--strip", strip_path, "write a PNG strip (truth over prediction) of one trajectory");
   app.add_option("--strip-traj", strip_traj, "which scored trajectory --strip shows (0: the first)")

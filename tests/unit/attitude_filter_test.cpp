@@ -1,10 +1,13 @@
-// The multiplicative EKF on SO(3) x R^3 (rbd/attitude_filter.h): its
+// The multiplicative EKF on SO(3) x R^3 (rbd/attitude_filter.h) and the
+// tracker that acquires it by the batch fit (rbd/attitude_tracker.h). The filter's
 // transition matrix is the dynamics' linearisation, its estimate follows
 // rollout() bit for bit between measurements, from noisy attitudes it finds
 // the rate far better than the two-frame estimate (also with frames
 // missing), it gates out a half turn and a far-off frame without moving,
 // its covariance stays symmetric positive definite, and bad arguments get
-// statuses.
+// statuses. The tracker starts at the batch fit of its first frames, bit for
+// bit; a stretch of confused faces or a wrong start does not keep it off
+// the body; a missing frame propagates and restarts its history.
 #include <gtest/gtest.h>
 
 #include <Eigen/Cholesky>
@@ -16,6 +19,7 @@
 #include <vector>
 
 #include "rbd/attitude_filter.h"
+#include "rbd/attitude_tracker.h"
 #include "rbd/dynamics.h"
 #include "rbd/so3.h"
 #include "rbd/state_fit.h"
@@ -319,6 +323,133 @@ TEST(AttitudeFilter, BadArgumentsGetStatuses) {
   fast.estimate.pi_body = rbd::scale(fast.estimate.pi_body, 1e4f);
   EXPECT_EQ(rbd::filter_propagate(scene.inertia, scene.config, noise(), &fast), rbd::Status::kRateOutOfRange);
   EXPECT_EQ(std::memcmp(&f, &before, sizeof f), 0);
+}
+
+rbd::TrackerConfig tracker_config() {
+  rbd::TrackerConfig c = rbd::default_tracker_config();
+  c.noise = noise();
+  return c;
+}
+
+double attitude_error_deg(const rbd::RigidBodyState& a, const rbd::RigidBodyState& truth) {
+  return kRadToDeg * rotation_angle_between(to_eigen(rbd::quat_to_matrix(a.inertial_q_body)),
+                                            to_eigen(rbd::quat_to_matrix(truth.inertial_q_body)));
+}
+
+TEST(AttitudeTracker, AcquiresAtTheBatchFitOfItsFirstFrames) {
+  const Scene scene;
+  const auto truth = scene.states(12);
+  const rbd::TrackerConfig config = tracker_config();
+  rbd::AttitudeTracker t{};
+  ASSERT_EQ(rbd::tracker_init(config, &t), rbd::Status::kOk);
+  std::vector<rbd::Mat3> R;
+  for (std::uint32_t i = 0; i < 12; ++i) {
+    R.push_back(measured(truth[i], i));
+    rbd::FilterInnovation info{};
+    ASSERT_EQ(rbd::tracker_measure(R.back(), scene.inertia, scene.config, config, &t, &info), rbd::Status::kOk);
+    EXPECT_EQ(t.acquired, i + 1 >= config.acquire_frames) << i;
+    if (i + 1 == config.acquire_frames) {
+      rbd::StateFit fit{};
+      ASSERT_EQ(rbd::fit_state(R.data(), config.acquire_frames, scene.inertia, scene.config, &fit), rbd::Status::kOk);
+      EXPECT_EQ(std::memcmp(&t.filter.estimate, &fit.last, sizeof fit.last), 0);
+      EXPECT_FALSE(info.accepted);  // the acquiring frame is the fit's, not an update
+    }
+  }
+  EXPECT_EQ(t.acquisitions, 1u);
+  EXPECT_EQ(t.filter.updates, 12u - config.acquire_frames);
+  EXPECT_LT(attitude_error_deg(t.filter.estimate, truth[11]), 3.0);
+}
+
+TEST(AttitudeTracker, ConfusedFacesAndAWrongStartDoNotKeepItOffTheBody) {
+  const Scene scene;
+  const std::uint32_t n = 40;
+  const auto truth = scene.states(n);
+  const rbd::Mat3 half_turn{{{1, 0, 0}, {0, -1, 0}, {0, 0, -1}}};
+  const rbd::TrackerConfig config = tracker_config();
+  // Frames 12 .. 15 show a confused face: gated out, then the fit of all the
+  // frames kept follows the others.
+  rbd::AttitudeTracker t{};
+  ASSERT_EQ(rbd::tracker_init(config, &t), rbd::Status::kOk);
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const rbd::Mat3 R = i >= 12 && i < 16 ? rbd::matmul(measured(truth[i], i), half_turn) : measured(truth[i], i);
+    ASSERT_EQ(rbd::tracker_measure(R, scene.inertia, scene.config, config, &t, nullptr), rbd::Status::kOk) << i;
+  }
+  EXPECT_GE(t.gated, 3u);
+  EXPECT_LT(attitude_error_deg(t.filter.estimate, truth[n - 1]), 3.0);
+  // The first six frames are a half turn off throughout: the tracker
+  // acquires that, gates out the true frames after it, and acquires the body
+  // again once they outnumber the wrong ones.
+  rbd::AttitudeTracker w{};
+  ASSERT_EQ(rbd::tracker_init(config, &w), rbd::Status::kOk);
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const rbd::Mat3 R = i < 6 ? rbd::matmul(measured(truth[i], i), half_turn) : measured(truth[i], i);
+    ASSERT_EQ(rbd::tracker_measure(R, scene.inertia, scene.config, config, &w, nullptr), rbd::Status::kOk) << i;
+  }
+  EXPECT_GE(w.acquisitions, 2u);
+  EXPECT_LT(attitude_error_deg(w.filter.estimate, truth[n - 1]), 3.0);
+}
+
+TEST(AttitudeTracker, AMissingFramePropagatesAndRestartsTheHistory) {
+  const Scene scene;
+  const auto truth = scene.states(20);
+  const rbd::TrackerConfig config = tracker_config();
+  rbd::AttitudeTracker t{};
+  ASSERT_EQ(rbd::tracker_init(config, &t), rbd::Status::kOk);
+  // Before acquisition a miss starts the count again.
+  for (std::uint32_t i = 0; i < 3; ++i) {
+    ASSERT_EQ(rbd::tracker_measure(measured(truth[i], i), scene.inertia, scene.config, config, &t, nullptr),
+              rbd::Status::kOk);
+  }
+  ASSERT_EQ(rbd::tracker_miss(scene.inertia, scene.config, config, &t), rbd::Status::kOk);
+  EXPECT_EQ(t.history_count, 0u);
+  for (std::uint32_t i = 4; i < 9; ++i) {
+    ASSERT_EQ(rbd::tracker_measure(measured(truth[i], i), scene.inertia, scene.config, config, &t, nullptr),
+              rbd::Status::kOk);
+  }
+  ASSERT_TRUE(t.acquired);
+  // After it, a miss is the rollout's step.
+  const rbd::AttitudeTracker before = t;
+  rbd::RigidBodyState next{};
+  ASSERT_EQ(rbd::rollout(before.filter.estimate, scene.inertia, scene.config, 1, &next, 1), rbd::Status::kOk);
+  ASSERT_EQ(rbd::tracker_miss(scene.inertia, scene.config, config, &t), rbd::Status::kOk);
+  EXPECT_EQ(std::memcmp(&t.filter.estimate, &next, sizeof next), 0);
+  EXPECT_EQ(t.history_count, 0u);
+  EXPECT_EQ(t.filter.steps_since_update, before.filter.steps_since_update + 1u);
+  for (std::uint32_t i = 10; i < 20; ++i) {
+    if (i % 3 == 0) {
+      ASSERT_EQ(rbd::tracker_miss(scene.inertia, scene.config, config, &t), rbd::Status::kOk);
+    } else {
+      ASSERT_EQ(rbd::tracker_measure(measured(truth[i], i), scene.inertia, scene.config, config, &t, nullptr),
+                rbd::Status::kOk);
+    }
+  }
+  EXPECT_LT(attitude_error_deg(t.filter.estimate, truth[19]), 3.0);
+}
+
+TEST(AttitudeTracker, BadArgumentsGetStatuses) {
+  const Scene scene;
+  rbd::TrackerConfig config = tracker_config();
+  rbd::AttitudeTracker t{};
+  EXPECT_EQ(rbd::tracker_init(config, nullptr), rbd::Status::kInvalidArgument);
+  config.acquire_frames = 2;
+  EXPECT_EQ(rbd::tracker_init(config, &t), rbd::Status::kInvalidArgument);
+  config.acquire_frames = rbd::kTrackerHistory + 1;
+  EXPECT_EQ(rbd::tracker_init(config, &t), rbd::Status::kInvalidArgument);
+  config = tracker_config();
+  config.reacquire_after = 0;
+  EXPECT_EQ(rbd::tracker_init(config, &t), rbd::Status::kInvalidArgument);
+  config = tracker_config();
+  config.noise.gate = -1.0f;
+  EXPECT_EQ(rbd::tracker_init(config, &t), rbd::Status::kInvalidArgument);
+  config = tracker_config();
+  ASSERT_EQ(rbd::tracker_init(config, &t), rbd::Status::kOk);
+  rbd::Mat3 R = rbd::identity();
+  R.m[0][0] = std::numeric_limits<float>::infinity();
+  EXPECT_EQ(rbd::tracker_measure(R, scene.inertia, scene.config, config, &t, nullptr), rbd::Status::kNotFinite);
+  EXPECT_EQ(t.history_count, 0u);
+  EXPECT_EQ(rbd::tracker_measure(rbd::identity(), scene.inertia, scene.config, config, nullptr, nullptr),
+            rbd::Status::kInvalidArgument);
+  EXPECT_EQ(rbd::tracker_miss(scene.inertia, scene.config, config, nullptr), rbd::Status::kInvalidArgument);
 }
 
 }  // namespace
