@@ -55,9 +55,10 @@ set(allowed_in_image
   "^__aeabi_(uldivmod|ldiv0|idiv0)$"
   "^__udivmoddi4$"
   # newlib: the block fill/copy the compiler emits for zeroing and copying
-  # structures, strncmp (FlatBuffers' file identifier check) and strlen (the
-  # firmware's text output).
-  "^mem(set|cpy)$"
+  # structures (memmove for the attitude tracker's history, which shifts by
+  # one frame in place), strncmp (FlatBuffers' file identifier check) and
+  # strlen (the firmware's text output).
+  "^mem(set|cpy|move)$"
   "^str(ncmp|len)$"
   # newlib's sqrtf (Cortex-M3, no FPU): the correctly rounded bit-by-bit
   # square root __ieee754_sqrtf behind a wrapper that sets errno for x < 0,

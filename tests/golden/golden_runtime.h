@@ -17,6 +17,7 @@
 #include <cstring>
 
 #include "rbd/attitude_filter.h"
+#include "rbd/attitude_tracker.h"
 #include "rbd/detmath.h"
 #include "rbd/dynamics.h"
 #include "rbd/so3.h"
@@ -50,6 +51,7 @@ inline constexpr std::uint64_t kSo3Hash = 0xb7eaa04a65965558ull;
 inline constexpr std::uint64_t kDetmathHash = 0xe94bc43a65972ff9ull;
 inline constexpr std::uint64_t kStateFitHash = 0x17002d9f5422dc85ull;
 inline constexpr std::uint64_t kAttitudeFilterHash = 0x969b62fb3a5b731dull;
+inline constexpr std::uint64_t kAttitudeTrackerHash = 0xe2c6fdf003c6a8ccull;
 
 inline constexpr std::uint32_t kRolloutSteps = 1000;
 
@@ -244,6 +246,41 @@ inline Outcome attitude_filter_hash(Workspace& ws) noexcept {
   return {h.value(), first};
 }
 
+// The attitude tracker (rbd/attitude_tracker.h) over the same attitudes,
+// with its defaults: frames 0 .. 4 acquire it, frame 9 is missing, frames
+// 14 .. 17 are turned half a turn (gated out, then the fit of the frames kept
+// acquires the body again); hashes the estimate and the covariance after
+// every frame, and the counters.
+inline Outcome attitude_tracker_hash(Workspace& ws) noexcept {
+  rbd::Status first = rbd::Status::kOk;
+  seen_prism(ws, &first);
+  const SeenPrism& p = ws.prism;
+  const rbd::TrackerConfig config = rbd::default_tracker_config();
+  rbd::AttitudeTracker t{};
+  detail::keep_first_failure(rbd::tracker_init(config, &t), &first);
+  const rbd::Mat3 half_turn{{{1.0f, 0.0f, 0.0f}, {0.0f, -1.0f, 0.0f}, {0.0f, 0.0f, -1.0f}}};
+  BitHash h;
+  for (std::uint32_t i = 0; i < kSeenFrames; ++i) {
+    if (i == 9u) {
+      detail::keep_first_failure(rbd::tracker_miss(p.inertia, p.config, config, &t), &first);
+    } else {
+      const rbd::Mat3 R = i >= 14u && i < 18u ? rbd::matmul(p.seen[i], half_turn) : p.seen[i];
+      detail::keep_first_failure(rbd::tracker_measure(R, p.inertia, p.config, config, &t, nullptr), &first);
+    }
+    if (!t.acquired) continue;
+    add_state(&h, t.filter.estimate);
+    for (int r = 0; r < rbd::kFilterStates; ++r) {
+      for (int c = r; c < rbd::kFilterStates; ++c) {
+        h.add(t.filter.P[r][c]);
+      }
+    }
+  }
+  h.add(static_cast<float>(t.acquisitions));
+  h.add(static_cast<float>(t.gated));
+  h.add(static_cast<float>(t.history_count));
+  return {h.value(), first};
+}
+
 // One golden check: what was expected and what this target computed.
 struct Check {
   const char* name;
@@ -252,7 +289,7 @@ struct Check {
   bool passed() const noexcept { return got.status == rbd::Status::kOk && got.hash == expected; }
 };
 
-inline constexpr int kRuntimeCheckCount = 5;
+inline constexpr int kRuntimeCheckCount = 6;
 
 // Runs the runtime's golden checks into checks[]; returns how many failed.
 inline int run_runtime_checks(Workspace& ws, Check (&checks)[kRuntimeCheckCount]) noexcept {
@@ -261,6 +298,7 @@ inline int run_runtime_checks(Workspace& ws, Check (&checks)[kRuntimeCheckCount]
   checks[2] = {"detmath", kDetmathHash, detmath_hash()};
   checks[3] = {"state_fit", kStateFitHash, state_fit_hash(ws)};
   checks[4] = {"attitude_filter", kAttitudeFilterHash, attitude_filter_hash(ws)};
+  checks[5] = {"attitude_tracker", kAttitudeTrackerHash, attitude_tracker_hash(ws)};
   int failed = 0;
   for (const Check& c : checks) {
     failed += c.passed() ? 0 : 1;

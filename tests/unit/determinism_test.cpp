@@ -54,6 +54,14 @@ TEST(Determinism, AttitudeFilterBitsMatchGolden) {
   EXPECT_EQ(got.hash, rbd_golden::kAttitudeFilterHash);
 }
 
+TEST(Determinism, AttitudeTrackerBitsMatchGolden) {
+  static rbd_golden::Workspace ws;
+  const rbd_golden::Outcome got = rbd_golden::attitude_tracker_hash(ws);
+  print_hash("attitude_tracker", got.hash);
+  EXPECT_STREQ(rbd::status_name(got.status), "ok");
+  EXPECT_EQ(got.hash, rbd_golden::kAttitudeTrackerHash);
+}
+
 TEST(Determinism, AllRuntimeChecksPassAsTheFirmwareRunsThem) {
   static rbd_golden::Workspace ws;
   rbd_golden::Check checks[rbd_golden::kRuntimeCheckCount]{};
