@@ -11,6 +11,8 @@ static_assert(sizeof(rbd::Model) <= sizeof(rbd_model), "rbd_model storage too sm
 static_assert(alignof(rbd::Model) <= alignof(rbd_model), "rbd_model storage under-aligned");
 static_assert(sizeof(rbd::Predictor) <= sizeof(rbd_predictor), "rbd_predictor storage too small");
 static_assert(alignof(rbd::Predictor) <= alignof(rbd_predictor), "rbd_predictor storage under-aligned");
+static_assert(sizeof(rbd::AttitudeTracker) <= sizeof(rbd_tracker), "rbd_tracker storage too small");
+static_assert(alignof(rbd::AttitudeTracker) <= alignof(rbd_tracker), "rbd_tracker storage under-aligned");
 
 // The objects live in the C structs' opaque storage (placement new below).
 const rbd::Model* as_model(const rbd_model* m) {
@@ -21,6 +23,17 @@ rbd::Predictor* as_predictor(rbd_predictor* p) {
 }
 const rbd::Predictor* as_predictor(const rbd_predictor* p) {
   return std::launder(static_cast<const rbd::Predictor*>(static_cast<const void*>(p->opaque)));
+}
+
+rbd::AttitudeTracker* as_tracker(rbd_tracker* t) {
+  return std::launder(static_cast<rbd::AttitudeTracker*>(static_cast<void*>(t->opaque)));
+}
+const rbd::AttitudeTracker* as_tracker(const rbd_tracker* t) {
+  return std::launder(static_cast<const rbd::AttitudeTracker*>(static_cast<const void*>(t->opaque)));
+}
+
+rbd::TrackerConfig from_c(const rbd_tracker_config& c) {
+  return {{c.measurement_sigma, c.process_attitude, c.process_momentum, c.gate}, c.acquire_frames, c.reacquire_after};
 }
 
 rbd_status code(rbd::Status s) { return static_cast<rbd_status>(s); }
@@ -189,6 +202,64 @@ const char* rbd_status_name(rbd_status status) {
     return "unknown_status";
   }
   return rbd::status_name(static_cast<rbd::Status>(status));
+}
+
+rbd_tracker_config rbd_tracker_default_config(void) {
+  const rbd::TrackerConfig c = rbd::default_tracker_config();
+  return {c.noise.measurement_sigma, c.noise.process_attitude, c.noise.process_momentum, c.noise.gate,
+          c.acquire_frames,          c.reacquire_after};
+}
+
+rbd_status rbd_filter_init(const rbd_predictor* predictor, const rbd_tracker_config* config, rbd_tracker* tracker) {
+  if (predictor == nullptr || config == nullptr || tracker == nullptr) {
+    return code(rbd::Status::kInvalidArgument);
+  }
+  rbd::AttitudeTracker* t = new (tracker->opaque) rbd::AttitudeTracker{};
+  return code(as_predictor(predictor)->filter_init(from_c(*config), t));
+}
+
+rbd_status rbd_filter_update(rbd_predictor* predictor, const rbd_tracker_config* config, rbd_tracker* tracker,
+                             const uint8_t* frame, size_t image_bytes, int* accepted) {
+  if (predictor == nullptr || config == nullptr || tracker == nullptr) {
+    return code(rbd::Status::kInvalidArgument);
+  }
+  rbd::FilterInnovation info{};
+  const rbd::Status st =
+      as_predictor(predictor)->filter_update(frame, image_bytes, from_c(*config), as_tracker(tracker), &info);
+  if (accepted != nullptr) {
+    *accepted = rbd::ok(st) && info.accepted ? 1 : 0;
+  }
+  return code(st);
+}
+
+rbd_status rbd_filter_skip(const rbd_predictor* predictor, const rbd_tracker_config* config, rbd_tracker* tracker) {
+  if (predictor == nullptr || config == nullptr || tracker == nullptr) {
+    return code(rbd::Status::kInvalidArgument);
+  }
+  return code(as_predictor(predictor)->filter_skip(from_c(*config), as_tracker(tracker)));
+}
+
+rbd_status rbd_filter_state(const rbd_predictor* predictor, const rbd_tracker* tracker, rbd_estimate* estimate) {
+  if (predictor == nullptr || tracker == nullptr || estimate == nullptr) {
+    return code(rbd::Status::kInvalidArgument);
+  }
+  rbd::EstimatedState s{};
+  const rbd::Status st = as_predictor(predictor)->filter_state(*as_tracker(tracker), &s);
+  if (rbd::ok(st)) {
+    write_estimate(s, estimate);
+  }
+  return code(st);
+}
+
+rbd_status rbd_filter_predict(const rbd_predictor* predictor, const rbd_tracker* tracker, uint32_t n_steps,
+                              rbd_state* out, uint32_t capacity) {
+  rbd_estimate e;
+  const rbd_status st = rbd_filter_state(predictor, tracker, &e);
+  if (st != 0) {
+    return st;
+  }
+  const rbd_state start = {{e.q[0], e.q[1], e.q[2], e.q[3]}, {e.pi[0], e.pi[1], e.pi[2]}};
+  return rbd_rollout(predictor, &start, n_steps, out, capacity);
 }
 
 }  // extern "C"

@@ -215,6 +215,60 @@ Status Predictor::estimate_state_fitted(const Mat3* inertial_R_body, std::uint32
   return Status::kOk;
 }
 
+Status Predictor::filter_init(const TrackerConfig& config, AttitudeTracker* tracker) const noexcept {
+  if (model_ == nullptr) {
+    return Status::kNotInitialised;
+  }
+  return tracker_init(config, tracker);
+}
+
+Status Predictor::filter_update(const std::uint8_t* frame, std::size_t image_bytes, const TrackerConfig& config,
+                                AttitudeTracker* tracker, FilterInnovation* innovation) noexcept {
+  if (model_ == nullptr) {
+    return Status::kNotInitialised;
+  }
+  if (tracker == nullptr) {
+    return Status::kInvalidArgument;
+  }
+  Mat3 R{};
+  const Status st = encode(frame, image_bytes, &R);
+  if (!ok(st)) {
+    return st;
+  }
+  return tracker_measure(R, model_->inertia, model_->integrator, config, tracker, innovation);
+}
+
+Status Predictor::filter_skip(const TrackerConfig& config, AttitudeTracker* tracker) const noexcept {
+  if (model_ == nullptr) {
+    return Status::kNotInitialised;
+  }
+  return tracker_miss(model_->inertia, model_->integrator, config, tracker);
+}
+
+Status Predictor::filter_state(const AttitudeTracker& tracker, EstimatedState* state) const noexcept {
+  if (model_ == nullptr || !tracker.acquired) {
+    return Status::kNotInitialised;
+  }
+  if (state == nullptr) {
+    return Status::kInvalidArgument;
+  }
+  EstimatedState s{};
+  s.inertial_q_body = tracker.filter.estimate.inertial_q_body;
+  s.inertial_R_body = quat_to_matrix(s.inertial_q_body);
+  s.pi_body = tracker.filter.estimate.pi_body;
+  s.omega_body = body_angular_velocity_from_momentum(s.pi_body, model_->inertia.J_inv);
+  *state = s;
+  return Status::kOk;
+}
+
+Status Predictor::filter_predict(const AttitudeTracker& tracker, std::uint32_t n_steps, RigidBodyState* out,
+                                 std::uint32_t capacity) const noexcept {
+  if (model_ == nullptr || !tracker.acquired) {
+    return Status::kNotInitialised;
+  }
+  return rbd::rollout(tracker.filter.estimate, model_->inertia, model_->integrator, n_steps, out, capacity);
+}
+
 Status Predictor::rollout(const RigidBodyState& initial, std::uint32_t n_steps, RigidBodyState* out,
                           std::uint32_t capacity) const noexcept {
   if (model_ == nullptr) {

@@ -397,6 +397,91 @@ TEST(Model, CApiGivesTheSameBits) {
   EXPECT_NE(rbd_model_load(&cm, m.bytes.data(), 7), 0);
 }
 
+// The predictor's filter calls are encode() then the tracker
+// (rbd/attitude_tracker.h), with the model's J and integrator, bit for bit;
+// its state and prediction are the tracker's estimate and its rollout. A
+// still scene (one frame repeated) is acquired at rate zero.
+TEST(Model, FilterCallsAreEncodeThenTheTracker) {
+  const ModelSpec spec = rbd_test::paper_size_spec(5);
+  Loaded m(build_f32_model(spec));
+  rbd::TrackerConfig config = rbd::default_tracker_config();
+  config.acquire_frames = 3;
+  rbd::AttitudeTracker via_predictor{}, direct{};
+  rbd::EstimatedState state{};
+  rbd::Predictor idle;
+  EXPECT_EQ(idle.filter_init(config, &via_predictor), rbd::Status::kNotInitialised);
+  ASSERT_EQ(m.predictor.filter_init(config, &via_predictor), rbd::Status::kOk);
+  ASSERT_EQ(rbd::tracker_init(config, &direct), rbd::Status::kOk);
+  EXPECT_EQ(m.predictor.filter_state(via_predictor, &state), rbd::Status::kNotInitialised);
+  const std::vector<std::uint8_t> still = rbd_test::synthetic_frame(7);
+  for (int f = 0; f < 8; ++f) {
+    const std::vector<std::uint8_t> frame = f < 5 ? still : rbd_test::synthetic_frame(30 + f);
+    if (f == 6) {
+      ASSERT_EQ(m.predictor.filter_skip(config, &via_predictor), rbd::Status::kOk);
+      ASSERT_EQ(rbd::tracker_miss(m.model.inertia, m.model.integrator, config, &direct), rbd::Status::kOk);
+      continue;
+    }
+    rbd::FilterInnovation a{}, b{};
+    ASSERT_EQ(m.predictor.filter_update(frame.data(), frame.size(), config, &via_predictor, &a), rbd::Status::kOk) << f;
+    rbd::Mat3 R{};
+    ASSERT_EQ(m.predictor.encode(frame.data(), frame.size(), &R), rbd::Status::kOk);
+    ASSERT_EQ(rbd::tracker_measure(R, m.model.inertia, m.model.integrator, config, &direct, &b), rbd::Status::kOk);
+    EXPECT_EQ(a.accepted, b.accepted) << f;
+    EXPECT_EQ(std::memcmp(&a.a, &b.a, sizeof a.a), 0) << f;
+    ASSERT_EQ(via_predictor.acquired, direct.acquired) << f;
+    EXPECT_EQ(via_predictor.history_count, direct.history_count) << f;
+    EXPECT_EQ(std::memcmp(&via_predictor.filter.estimate, &direct.filter.estimate, sizeof direct.filter.estimate), 0);
+    EXPECT_EQ(std::memcmp(via_predictor.filter.P, direct.filter.P, sizeof direct.filter.P), 0);
+    if (f == 2) {
+      ASSERT_TRUE(direct.acquired);  // three identical attitudes: the fit's rate is zero
+    }
+  }
+  ASSERT_EQ(m.predictor.filter_state(via_predictor, &state), rbd::Status::kOk);
+  EXPECT_EQ(std::memcmp(&state.inertial_q_body, &direct.filter.estimate.inertial_q_body, sizeof state.inertial_q_body), 0);
+  EXPECT_EQ(std::memcmp(&state.pi_body, &direct.filter.estimate.pi_body, sizeof state.pi_body), 0);
+  std::vector<rbd::RigidBodyState> a(10), b(10);
+  ASSERT_EQ(m.predictor.filter_predict(via_predictor, 10, a.data(), 10), rbd::Status::kOk);
+  ASSERT_EQ(m.predictor.rollout(state.state(), 10, b.data(), 10), rbd::Status::kOk);
+  EXPECT_EQ(std::memcmp(a.data(), b.data(), 10 * sizeof(rbd::RigidBodyState)), 0);
+  // The C API: the same bits.
+  rbd_model cm;
+  ASSERT_EQ(rbd_model_load(&cm, m.bytes.data(), m.bytes.size), 0);
+  std::vector<std::uint32_t> arena(rbd_required_arena_bytes(&cm) / 4);
+  rbd_predictor cp;
+  ASSERT_EQ(rbd_predictor_init(&cp, &cm, arena.data(), arena.size() * 4), 0);
+  rbd_tracker_config cc = rbd_tracker_default_config();
+  EXPECT_EQ(cc.acquire_frames, rbd::default_tracker_config().acquire_frames);
+  EXPECT_EQ(cc.measurement_sigma, rbd::default_tracker_config().noise.measurement_sigma);
+  cc.acquire_frames = 3;
+  static rbd_tracker ct;
+  ASSERT_EQ(rbd_filter_init(&cp, &cc, &ct), 0);
+  rbd_estimate ce;
+  EXPECT_EQ(rbd_filter_state(&cp, &ct, &ce), static_cast<int>(rbd::Status::kNotInitialised));
+  for (int f = 0; f < 8; ++f) {
+    const std::vector<std::uint8_t> frame = f < 5 ? still : rbd_test::synthetic_frame(30 + f);
+    int accepted = -1;
+    ASSERT_EQ(f == 6 ? rbd_filter_skip(&cp, &cc, &ct) : rbd_filter_update(&cp, &cc, &ct, frame.data(), frame.size(), &accepted),
+              0) << f;
+    if (f != 6) {
+      EXPECT_TRUE(accepted == 0 || accepted == 1);
+    }
+  }
+  ASSERT_EQ(rbd_filter_state(&cp, &ct, &ce), 0);
+  EXPECT_EQ(std::memcmp(ce.q, &state.inertial_q_body, sizeof ce.q), 0);
+  EXPECT_EQ(std::memcmp(ce.pi, &state.pi_body, sizeof ce.pi), 0);
+  std::vector<rbd_state> cfuture(10);
+  ASSERT_EQ(rbd_filter_predict(&cp, &ct, 10, cfuture.data(), 10), 0);
+  for (int i = 0; i < 10; ++i) {
+    EXPECT_EQ(std::memcmp(cfuture[static_cast<std::size_t>(i)].q, &a[static_cast<std::size_t>(i)].inertial_q_body,
+                          sizeof cfuture[0].q), 0) << i;
+  }
+  EXPECT_EQ(rbd_filter_update(&cp, &cc, nullptr, still.data(), still.size(), nullptr),
+            static_cast<int>(rbd::Status::kInvalidArgument));
+  EXPECT_EQ(m.predictor.filter_update(still.data(), still.size(), config, nullptr), rbd::Status::kInvalidArgument);
+  EXPECT_EQ(m.predictor.filter_update(still.data(), 3, config, &via_predictor), rbd::Status::kImageMismatch);
+  EXPECT_EQ(m.predictor.filter_state(via_predictor, nullptr), rbd::Status::kInvalidArgument);
+}
+
 // ---- malformed files ----
 rbd::Status load_status(const std::uint8_t* data, std::size_t size) {
   rbd::Model model{};

@@ -17,6 +17,7 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "rbd/attitude_tracker.h"
 #include "rbd/dynamics.h"
 #include "rbd/model.h"
 #include "rbd/state_fit.h"
@@ -59,6 +60,22 @@ class Predictor {
   // gets the whole fit. Statuses: those of fit_state, kNotInitialised.
   Status estimate_state_fitted(const Mat3* inertial_R_body, std::uint32_t n_frames, EstimatedState* state,
                                StateFit* fit = nullptr) const noexcept;
+
+  // Tracking frame by frame (rbd/attitude_tracker.h: the attitude filter,
+  // acquired by the batch fit), with the model's J and integrator; the
+  // caller owns the tracker (about 1.4 KB). filter_update encodes the frame
+  // and fuses it (encode()'s statuses, then tracker_measure's);
+  // filter_skip is a missing frame. filter_state is the estimate at the
+  // last frame (kNotInitialised until the tracker has acquired the body);
+  // filter_predict rolls it out as rollout() does. kNotInitialised before
+  // init(), kInvalidArgument for a null pointer.
+  Status filter_init(const TrackerConfig& config, AttitudeTracker* tracker) const noexcept;
+  Status filter_update(const std::uint8_t* frame, std::size_t image_bytes, const TrackerConfig& config,
+                       AttitudeTracker* tracker, FilterInnovation* innovation = nullptr) noexcept;
+  Status filter_skip(const TrackerConfig& config, AttitudeTracker* tracker) const noexcept;
+  Status filter_state(const AttitudeTracker& tracker, EstimatedState* state) const noexcept;
+  Status filter_predict(const AttitudeTracker& tracker, std::uint32_t n_steps, RigidBodyState* out,
+                        std::uint32_t capacity) const noexcept;
 
   // RK4 with the model's J^-1, dt and sub-steps; out[i] is frame t + 1 + i.
   Status rollout(const RigidBodyState& initial, std::uint32_t n_steps, RigidBodyState* out,

@@ -62,6 +62,35 @@ rbd_status rbd_estimate_state_fitted(const rbd_predictor* predictor, const float
 rbd_status rbd_rollout(const rbd_predictor* predictor, const rbd_state* initial, uint32_t n_steps, rbd_state* out,
                        uint32_t capacity);
 rbd_status rbd_decode(rbd_predictor* predictor, const float R[9], uint8_t* image, size_t image_bytes);
+
+/* Tracking frame by frame (rbd/attitude_tracker.h: the attitude filter,
+ * acquired by the batch state fit; Predictor::filter_*). The caller owns the
+ * tracker's storage (about 1.4 KB; static on bare metal). */
+typedef struct {
+  uint64_t opaque[176];
+} rbd_tracker;
+typedef struct {
+  float measurement_sigma;  /* the encoder's attitude error per axis, 1 sigma (rad) */
+  float process_attitude;   /* attitude random walk density (rad^2 / s) */
+  float process_momentum;   /* momentum random walk density (Pi units^2 / s) */
+  float gate;               /* Mahalanobis distance^2 above which a frame is gated out (3 d.o.f.) */
+  uint32_t acquire_frames;  /* frames of the first batch fit, 3 .. 32 */
+  uint32_t reacquire_after; /* frames gated out in a row before the fit again, >= 1 */
+} rbd_tracker_config;
+/* The runtime's defaults (rbd::default_tracker_config). */
+rbd_tracker_config rbd_tracker_default_config(void);
+rbd_status rbd_filter_init(const rbd_predictor* predictor, const rbd_tracker_config* config, rbd_tracker* tracker);
+/* Encodes the frame and fuses it; *accepted (may be null) says whether the
+ * filter took it (0 before acquisition and for a frame gated out). */
+rbd_status rbd_filter_update(rbd_predictor* predictor, const rbd_tracker_config* config, rbd_tracker* tracker,
+                             const uint8_t* frame, size_t image_bytes, int* accepted);
+/* A missing frame. */
+rbd_status rbd_filter_skip(const rbd_predictor* predictor, const rbd_tracker_config* config, rbd_tracker* tracker);
+/* The estimate at the last frame (not_initialised until acquired). */
+rbd_status rbd_filter_state(const rbd_predictor* predictor, const rbd_tracker* tracker, rbd_estimate* estimate);
+/* rbd_rollout from that estimate. */
+rbd_status rbd_filter_predict(const rbd_predictor* predictor, const rbd_tracker* tracker, uint32_t n_steps,
+                              rbd_state* out, uint32_t capacity);
 const char* rbd_status_name(rbd_status status);
 
 #ifdef __cplusplus
