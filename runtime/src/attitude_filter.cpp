@@ -233,6 +233,83 @@ Status filter_propagate(const Inertia& inertia, const IntegratorConfig& config, 
   return Status::kOk;
 }
 
+namespace {
+
+// The innovation a of conj(q^) (x) q(R_m), the sign chosen with a
+// non-negative scalar part; false where the error is a half turn (its
+// scalar part below kMinErrorScalar), where a is unbounded.
+bool innovation_of(const Quat& q_hat, const Quat& q_m, Vec3* a) noexcept {
+  Quat dq = quat_mul(quat_conj(q_hat), q_m);
+  if (dq.w < 0.0f) {
+    dq = Quat{-dq.w, -dq.x, -dq.y, -dq.z};
+  }
+  if (dq.w < kMinErrorScalar) {
+    return false;
+  }
+  const float two_over_w = 2.0f / dq.w;
+  *a = Vec3{dq.x * two_over_w, dq.y * two_over_w, dq.z * two_over_w};
+  return true;
+}
+
+// S^-1 for S = P_aa + r2 I; false where S cannot be inverted.
+bool innovation_covariance_inverse(const Mat6& P, float r2, Mat3* S_inv) noexcept {
+  Mat3 S{};
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      S.m[i][j] = P[i][j] + (i == j ? r2 : 0.0f);
+    }
+  }
+  return inverse_spd3(S, S_inv);
+}
+
+// The corrected estimate and the Joseph-form covariance for gain K = P H^T S^-1.
+Status corrected(const AttitudeFilter& f, const Mat3& S_inv, const Vec3& a, float r2, RigidBodyState* e,
+                 Mat6& P) noexcept {
+  float K[N][3];
+  for (int i = 0; i < N; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      K[i][j] = (f.P[i][0] * S_inv.m[0][j] + f.P[i][1] * S_inv.m[1][j]) + f.P[i][2] * S_inv.m[2][j];
+    }
+  }
+  float x[N];
+  for (int i = 0; i < N; ++i) {
+    x[i] = (K[i][0] * a.x + K[i][1] * a.y) + K[i][2] * a.z;
+  }
+  const Status st = apply_attitude_error(f.estimate.inertial_q_body, Vec3{x[0], x[1], x[2]}, &e->inertial_q_body);
+  if (!ok(st)) {
+    return st;
+  }
+  e->pi_body = add(f.estimate.pi_body, Vec3{x[3], x[4], x[5]});
+  // Joseph form: (I - K H) P (I - K H)^T + sigma^2 K K^T.
+  Mat6 IKH{};
+  for (int i = 0; i < N; ++i) {
+    for (int j = 0; j < N; ++j) {
+      IKH[i][j] = (i == j ? 1.0f : 0.0f) - (j < 3 ? K[i][j] : 0.0f);
+    }
+  }
+  Mat6 T{};
+  mul6(IKH, f.P, T);
+  mul6_transposed(T, IKH, P);
+  for (int i = 0; i < N; ++i) {
+    for (int j = 0; j < N; ++j) {
+      P[i][j] += r2 * ((K[i][0] * K[j][0] + K[i][1] * K[j][1]) + K[i][2] * K[j][2]);
+    }
+  }
+  symmetrise(P);
+  return finite_state(*e) && finite6(P) ? Status::kOk : Status::kNotFinite;
+}
+
+// A measurement gated out: the counter, and the innovation for the caller.
+Status reject(const FilterInnovation& info, AttitudeFilter* filter, FilterInnovation* innovation) noexcept {
+  ++filter->rejected;
+  if (innovation != nullptr) {
+    *innovation = info;
+  }
+  return Status::kOk;
+}
+
+}  // namespace
+
 Status filter_update(const Mat3& inertial_R_body_measured, const FilterNoise& noise, AttitudeFilter* filter,
                      FilterInnovation* innovation) noexcept {
   if (filter == nullptr) {
@@ -250,30 +327,14 @@ Status filter_update(const Mat3& inertial_R_body_measured, const FilterNoise& no
   if (!ok(st)) {
     return st;
   }
-  Quat dq = quat_mul(quat_conj(filter->estimate.inertial_q_body), q_m);
-  if (dq.w < 0.0f) {
-    dq = Quat{-dq.w, -dq.x, -dq.y, -dq.z};
-  }
   FilterInnovation info{};
-  if (dq.w < kMinErrorScalar) {
+  if (!innovation_of(filter->estimate.inertial_q_body, q_m, &info.a)) {
     info.mahalanobis2 = kHalfTurnMahalanobis2;
-    ++filter->rejected;
-    if (innovation != nullptr) {
-      *innovation = info;
-    }
-    return Status::kOk;
+    return reject(info, filter, innovation);
   }
-  const float two_over_w = 2.0f / dq.w;
-  info.a = Vec3{dq.x * two_over_w, dq.y * two_over_w, dq.z * two_over_w};
   const float r2 = noise.measurement_sigma * noise.measurement_sigma;
-  Mat3 S{};
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) {
-      S.m[i][j] = filter->P[i][j] + (i == j ? r2 : 0.0f);
-    }
-  }
   Mat3 S_inv{};
-  if (!inverse_spd3(S, &S_inv)) {
+  if (!innovation_covariance_inverse(filter->P, r2, &S_inv)) {
     return Status::kNotPositiveDefinite;
   }
   info.mahalanobis2 = dot(info.a, matvec(S_inv, info.a));
@@ -281,48 +342,13 @@ Status filter_update(const Mat3& inertial_R_body_measured, const FilterNoise& no
     return Status::kNotFinite;
   }
   if (info.mahalanobis2 > noise.gate) {
-    ++filter->rejected;
-    if (innovation != nullptr) {
-      *innovation = info;
-    }
-    return Status::kOk;
-  }
-  // K = P H^T S^-1: the first three columns of P times S^-1.
-  float K[N][3];
-  for (int i = 0; i < N; ++i) {
-    for (int j = 0; j < 3; ++j) {
-      K[i][j] = (filter->P[i][0] * S_inv.m[0][j] + filter->P[i][1] * S_inv.m[1][j]) + filter->P[i][2] * S_inv.m[2][j];
-    }
-  }
-  float x[N];
-  for (int i = 0; i < N; ++i) {
-    x[i] = (K[i][0] * info.a.x + K[i][1] * info.a.y) + K[i][2] * info.a.z;
+    return reject(info, filter, innovation);
   }
   RigidBodyState e{};
-  st = apply_attitude_error(filter->estimate.inertial_q_body, Vec3{x[0], x[1], x[2]}, &e.inertial_q_body);
+  Mat6 P{};
+  st = corrected(*filter, S_inv, info.a, r2, &e, P);
   if (!ok(st)) {
     return st;
-  }
-  e.pi_body = add(filter->estimate.pi_body, Vec3{x[3], x[4], x[5]});
-  // Joseph form: (I - K H) P (I - K H)^T + sigma^2 K K^T.
-  Mat6 IKH{};
-  for (int i = 0; i < N; ++i) {
-    for (int j = 0; j < N; ++j) {
-      IKH[i][j] = (i == j ? 1.0f : 0.0f) - (j < 3 ? K[i][j] : 0.0f);
-    }
-  }
-  Mat6 T{};
-  Mat6 P{};
-  mul6(IKH, filter->P, T);
-  mul6_transposed(T, IKH, P);
-  for (int i = 0; i < N; ++i) {
-    for (int j = 0; j < N; ++j) {
-      P[i][j] += r2 * ((K[i][0] * K[j][0] + K[i][1] * K[j][1]) + K[i][2] * K[j][2]);
-    }
-  }
-  symmetrise(P);
-  if (!finite_state(e) || !finite6(P)) {
-    return Status::kNotFinite;
   }
   filter->estimate = e;
   copy6(P, filter->P);

@@ -214,7 +214,8 @@ rbd_status rbd_filter_init(const rbd_predictor* predictor, const rbd_tracker_con
   if (predictor == nullptr || config == nullptr || tracker == nullptr) {
     return code(rbd::Status::kInvalidArgument);
   }
-  rbd::AttitudeTracker* t = new (tracker->opaque) rbd::AttitudeTracker{};
+  // Placement new into caller storage, no heap: nothing is owned or freed.
+  rbd::AttitudeTracker* t = new (tracker->opaque) rbd::AttitudeTracker{};  // NOLINT(cppcoreguidelines-owning-memory)
   return code(as_predictor(predictor)->filter_init(from_c(*config), t));
 }
 
