@@ -83,7 +83,7 @@ struct TrajectoryScore {
 struct FilterSettings {
   bool enabled = false;            // the attitude filter instead of the batch fit
   float sigma_rad = 0.07f;         // the encoder's attitude error per axis, 1 sigma
-  std::uint32_t drop_every = 0;    // frames t >= acquire_frames with t % drop_every == 0 are missing (0: none)
+  std::uint32_t drop_every = 0;    // frames t >= 2 with t % drop_every == 0 are missing (0: none)
   std::uint32_t acquire_frames = 5;  // the batch fit's frames that start the filter (3 .. rbd::kTrackerHistory)
 };
 
