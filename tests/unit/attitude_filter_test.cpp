@@ -23,6 +23,7 @@
 #include "rbd/dynamics.h"
 #include "rbd/so3.h"
 #include "rbd/state_fit.h"
+#include "prism_scene.h"
 #include "test_support.h"
 
 namespace {
@@ -32,44 +33,8 @@ using rbd_test::to_eigen;
 
 constexpr double kRadToDeg = 57.29577951308232;
 
-// A prism-like body (principal moments 0.25 : 0.85 : 1, trace 1) turning
-// about 4 degrees per frame at the datasets' dt (as in state_fit_test).
-struct Scene {
-  rbd::Inertia inertia{};
-  rbd::IntegratorConfig config{1e-3f, 2};
-  rbd::RigidBodyState initial{};
-  Scene() {
-    const float s = 1.0f / 2.1f;
-    const rbd::Mat3 J{{{0.25f * s, 0.0f, 0.0f}, {0.0f, 0.85f * s, 0.0f}, {0.0f, 0.0f, 1.0f * s}}};
-    EXPECT_EQ(rbd::make_inertia(J, &inertia), rbd::Status::kOk);
-    rbd::Quat q{};
-    EXPECT_EQ(rbd::quat_normalize({0.6f, -0.3f, 0.5f, 0.2f}, &q), rbd::Status::kOk);
-    initial = {q, rbd::body_momentum_from_angular_velocity({40.0f, -55.0f, 30.0f}, inertia.J)};
-  }
-  std::vector<rbd::RigidBodyState> states(std::uint32_t n) const {
-    std::vector<rbd::RigidBodyState> out(n);
-    out[0] = initial;
-    EXPECT_EQ(rbd::rollout(initial, inertia, config, n - 1, out.data() + 1, n - 1), rbd::Status::kOk);
-    return out;
-  }
-};
-
-// A small rotation from an integer hash: (1, a, b, c) normalised, a, b, c
-// uniform in [-amp, amp], so about 2a rad about each axis: 1 sigma 2 amp / sqrt(3).
-rbd::Quat perturbation(std::uint32_t i, float amp) {
-  auto u = [](std::uint32_t x) {
-    x ^= x >> 16;
-    x *= 0x7feb352du;
-    x ^= x >> 15;
-    x *= 0x846ca68bu;
-    x ^= x >> 16;
-    return static_cast<float>(x % 2001u) / 1000.0f - 1.0f;  // [-1, 1]
-  };
-  rbd::Quat q{};
-  EXPECT_EQ(rbd::quat_normalize({1.0f, amp * u(3 * i + 1), amp * u(3 * i + 2), amp * u(3 * i + 3)}, &q),
-            rbd::Status::kOk);
-  return q;
-}
+using rbd_test::perturbation;  // (1, a, b, c) normalised, a, b, c uniform in [-amp, amp]: about 2a rad per axis
+using rbd_test::Scene;         // the state fit's prism-like body, 4 degrees per frame
 
 constexpr float kAmp = 0.03f;                       // frames up to about 6 degrees off
 const float kSigma = 2.0f * kAmp / std::sqrt(3.0f);  // per axis: 2 * (uniform's sd) = 2 amp / sqrt(3)
