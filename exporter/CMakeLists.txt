@@ -2,7 +2,7 @@
 # flight runtime's own float kernels, int8 quantisation, FlatBuffer writer).
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 add_library(rbd_exporter_core STATIC model_builder.cpp calibration.cpp range_search.cpp bias_correction.cpp
-  model_reader.cpp)
+  model_reader.cpp attitude_noise.cpp)
 add_library(rbd::exporter_core ALIAS rbd_exporter_core)
 target_include_directories(rbd_exporter_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(rbd_exporter_core PUBLIC rbd::runtime rbd::schema Eigen3::Eigen PRIVATE rbd::host_common)

@@ -82,7 +82,8 @@ int main(int argc, char** argv) {
   std::string calib_method = "mse";
   double calib_percentile = 99.99;
   std::string range_search = "output", bias_correction = "on";
-  int report_trajectories = 100;
+  int report_trajectories = 100, noise_trajectories = 100;
+  std::int64_t noise_window = rbd::exporter::kNoiseWindow;
   std::int64_t horizon = 30;
   int threads = 2;
   app.add_option("--run", run_dir, "run directory of rbd-train")->required();
@@ -106,6 +107,13 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"on", "off"}))->capture_default_str();
   app.add_option("--report-trajectories", report_trajectories, "test trajectories scored in the report")
       ->check(CLI::Range(1, 100000))->capture_default_str();
+  app.add_option("--noise-trajectories", noise_trajectories,
+                 "validation trajectories whose state-fit residuals calibrate each file's attitude noise (the attitude "
+                 "filter's measurement noise; docs/model-format.md)")
+      ->check(CLI::Range(1, 100000))->capture_default_str();
+  app.add_option("--noise-window", noise_window,
+                 "frames per validation sequence of the attitude noise calibration (the filter sees the first 10)")
+      ->check(CLI::Range(12, 256))->capture_default_str();
   app.add_option("--horizon", horizon, "predicted frames scored (frames 2 .. horizon + 1)")->capture_default_str();
   app.add_option("--threads", threads, "LibTorch threads")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
@@ -145,7 +153,14 @@ int main(int argc, char** argv) {
     spec.dataset_hash = rbd::exporter::dataset_fnv1a(cfg.data_dir);
     spec.run = fs::path(run_dir).filename().string();
     spec.checkpoint = checkpoint;
-    const std::string f32 = rbd::exporter::build_f32_model(spec);
+    std::vector<std::int64_t> noise_val = split.val;
+    noise_val.resize(std::min<std::size_t>(noise_val.size(), static_cast<std::size_t>(noise_trajectories)));
+    const auto noise_seq = rbd::exporter::noise_sequences(data, noise_val, noise_window);
+    nlohmann::json noise_f32, noise_int8;
+    const std::string f32 = rbd::exporter::add_attitude_noise(rbd::exporter::build_f32_model(spec), spec, noise_seq,
+                                                              static_cast<std::size_t>(data.image_bytes()),
+                                                              rbd::exporter::kNoiseObserved,
+                                                              rbd::exporter::build_f32_model, &noise_f32);
 
     const std::vector<std::vector<std::uint8_t>> calib = rbd::exporter::calibration_frames(data, split, calib_frames);
     rbd::exporter::CalibrationOptions calib_options;
@@ -153,8 +168,12 @@ int main(int argc, char** argv) {
     calib_options.percentile = calib_percentile;
     rbd::exporter::Calibration cal = rbd::exporter::calibrate(f32, calib, calib_options);
     nlohmann::json int8_steps;
-    const std::string i8 = rbd::exporter::quantise_int8(spec, f32, calib, &cal, {range_search, bias_correction == "on"},
-                                                        &int8_steps);
+    rbd::exporter::ModelSpec int8_spec;
+    const std::string i8_without_noise = rbd::exporter::quantise_int8(
+        spec, f32, calib, &cal, {range_search, bias_correction == "on"}, &int8_steps, &int8_spec);
+    const std::string i8 = rbd::exporter::add_attitude_noise(
+        i8_without_noise, int8_spec, noise_seq, static_cast<std::size_t>(data.image_bytes()), rbd::exporter::kNoiseObserved,
+        [&cal](const rbd::exporter::ModelSpec& s) { return rbd::exporter::build_int8_model(s, cal); }, &noise_int8);
 
     // Report on test trajectories.
     RuntimeModel rt32(f32), rt8(i8);
@@ -171,6 +190,7 @@ int main(int argc, char** argv) {
     report["calibration"] = {{"frames", cal.frames}, {"method", rbd::exporter::describe(calib_options)},
                              {"range_search", int8_steps["range_search"]},
                              {"bias_correction", int8_steps["bias_correction"]}};
+    report["attitude_noise"] = {{"f32", noise_f32}, {"int8", noise_int8}};
     report["libtorch_vs_runtime_f32"] = {{"max_abs_R_entry_difference", check.max_R_entry},
                                          {"max_abs_decoder_output_difference", check.max_decoder_output}};
     report["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -183,6 +203,7 @@ int main(int argc, char** argv) {
     std::printf("LibTorch vs runtime float32: max |R| difference %.2e, max decoder output difference %.2e\n",
                 check.max_R_entry, check.max_decoder_output);
     rbd::exporter::print_int8_comparison(comparison);
+    rbd::exporter::print_attitude_noise(report["attitude_noise"]);
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "rbd-export: %s\n", e.what());

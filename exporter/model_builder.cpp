@@ -8,6 +8,7 @@
 #include <ctime>
 #include <stdexcept>
 
+#include "rbd/limits.h"
 #include "rbd/model.h"
 #include "rbd/network.h"
 #include "rbd/predictor.h"
@@ -38,6 +39,7 @@ struct Common {
   fb::Offset<schema::ImageSpec> image;
   fb::Offset<schema::Dynamics> dynamics;
   fb::Offset<schema::Provenance> provenance;
+  fb::Offset<schema::AttitudeNoise> attitude_noise;  // null where the spec has none
 };
 
 Common build_common(fb::FlatBufferBuilder& b, const ModelSpec& s, const char* number_type) {
@@ -64,13 +66,20 @@ Common build_common(fb::FlatBufferBuilder& b, const ModelSpec& s, const char* nu
       b, b.CreateString(s.body), b.CreateString(s.dataset), b.CreateString(s.dataset_hash), b.CreateString(s.run),
       b.CreateString(s.checkpoint), b.CreateString(std::string("rbd-export ") + kExporterVersion),
       b.CreateString(utc_now()), b.CreateString(s.notes.empty() ? std::string(number_type) : s.notes));
+  if (s.attitude_noise) {
+    const AttitudeNoiseSpec& n = *s.attitude_noise;
+    if (!(n.measurement_sigma > 0.0f) || !(n.measurement_sigma <= rbd::kMaxMeasurementSigma) || n.residuals == 0) {
+      fail("attitude noise: measurement_sigma must be in (0, 1] rad, from at least one residual");
+    }
+    c.attitude_noise = schema::CreateAttitudeNoise(b, n.measurement_sigma, n.residuals, n.window, n.observed);
+  }
   return c;
 }
 
 std::string finish(fb::FlatBufferBuilder& b, schema::NumberType type, const Common& c, fb::Offset<schema::Network> enc,
                    fb::Offset<schema::Network> dec) {
   schema::ModelBuilder m(b);
-  m.add_format_version(1);
+  m.add_format_version(rbd::kModelFormatVersion);
   m.add_number_type(type);
   m.add_image(c.image);
   m.add_encoder(enc);
@@ -79,6 +88,9 @@ std::string finish(fb::FlatBufferBuilder& b, schema::NumberType type, const Comm
   }
   m.add_dynamics(c.dynamics);
   m.add_provenance(c.provenance);
+  if (!c.attitude_noise.IsNull()) {
+    m.add_attitude_noise(c.attitude_noise);
+  }
   schema::FinishModelBuffer(b, m.Finish());
   return std::string(reinterpret_cast<const char*>(b.GetBufferPointer()), b.GetSize());
 }

@@ -70,6 +70,15 @@ FloatLayer batchnorm_as_affine(const BatchNorm& bn, const std::string& name);
 // dense layer after a CHW tensor, channel c covers `spatial` consecutive inputs.
 void fold_batchnorm_into_next(const BatchNorm& bn, std::uint32_t spatial, FloatLayer* next);
 
+// The encoder's attitude noise a file stores (schema AttitudeNoise;
+// attitude_noise.h calibrates it).
+struct AttitudeNoiseSpec {
+  float measurement_sigma = 0.0f;  // rad, 1 sigma per axis
+  std::uint32_t residuals = 0;     // encoded frames it was chosen on
+  std::uint32_t window = 0;        // frames per validation sequence
+  std::uint32_t observed = 0;      // of them, the frames the filter saw before predicting the others
+};
+
 struct ModelSpec {
   FloatNetwork encoder;
   std::optional<FloatNetwork> decoder;
@@ -86,6 +95,8 @@ struct ModelSpec {
   bool float_latent = true;
   // Provenance.
   std::string body, dataset, dataset_hash, run, checkpoint, notes;
+  // The file's own attitude noise (a file carries none where this is empty).
+  std::optional<AttitudeNoiseSpec> attitude_noise;
 };
 
 // Activation ranges seen on calibration inputs: for each network, [min, max]

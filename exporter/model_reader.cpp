@@ -89,6 +89,9 @@ ModelSpec spec_from_f32_model(const std::string& f32_model_bytes) {
   spec.image_height = root->image()->height();
   spec.image_width = root->image()->width();
   spec.image_channels = root->image()->channels();
+  if (const schema::AttitudeNoise* n = root->attitude_noise()) {
+    spec.attitude_noise = AttitudeNoiseSpec{n->measurement_sigma(), n->residuals(), n->window(), n->observed()};
+  }
   spec.float_latent = true;  // ModelSpec's default, which every exported file has; a float32 file does not record it
   if (const schema::Provenance* p = root->provenance()) {
     spec.body = text(p->body());

@@ -6,8 +6,10 @@
 #include <cstdio>
 #include <fstream>
 
+#include "attitude_noise.h"
 #include "bias_correction.h"
 #include "progress.h"
+#include "rbd/limits.h"
 #include "rbd/so3.h"
 
 namespace rbd::exporter {
@@ -184,7 +186,7 @@ nlohmann::json bias_correction_entry(const BiasCorrectionResult& b) {
 
 std::string quantise_int8(const ModelSpec& spec, const std::string& f32_model_bytes,
                           const std::vector<std::vector<std::uint8_t>>& calibration_frames, Calibration* cal,
-                          const Int8Steps& steps, nlohmann::json* report) {
+                          const Int8Steps& steps, nlohmann::json* report, ModelSpec* int8_spec) {
   if (steps.range_search != "output" && steps.range_search != "none") {
     throw std::invalid_argument("range search: none or output, not " + steps.range_search);
   }
@@ -200,12 +202,81 @@ std::string quantise_int8(const ModelSpec& spec, const std::string& f32_model_by
   (*report)["range_search"] = search;
   if (!steps.bias_correction) {
     (*report)["bias_correction"] = {{"method", "none"}};
+    if (int8_spec != nullptr) *int8_spec = spec;
     return build_int8_model(spec, *cal);
   }
   BiasCorrectionResult b;
   const ModelSpec corrected = correct_int8_biases(spec, f32_model_bytes, calibration_frames, *cal, &b);
   (*report)["bias_correction"] = bias_correction_entry(b);
+  if (int8_spec != nullptr) *int8_spec = corrected;
   return build_int8_model(corrected, *cal);
+}
+
+std::vector<std::vector<const std::uint8_t*>> noise_sequences(const rbd::trainer::Dataset& data,
+                                                              const std::vector<std::int64_t>& trajectories,
+                                                              std::int64_t window) {
+  const std::int64_t n = std::min(window, data.frames());
+  std::vector<std::vector<const std::uint8_t*>> sequences;
+  for (std::int64_t k : trajectories) {
+    std::vector<const std::uint8_t*> frames;
+    for (std::int64_t t = 0; t < n; ++t) frames.push_back(data.image(k, t));
+    sequences.push_back(std::move(frames));
+  }
+  return sequences;
+}
+
+std::string add_attitude_noise(const std::string& model_bytes, ModelSpec spec,
+                               const std::vector<std::vector<const std::uint8_t*>>& sequences,
+                               std::size_t image_bytes, std::uint32_t observe,
+                               const std::function<std::string(const ModelSpec&)>& build, nlohmann::json* entry) {
+  // Sequences too short for 3 seen frames and 2 predicted ones: none stored.
+  const std::size_t window = sequences.empty() ? 0 : sequences.front().size();
+  observe = static_cast<std::uint32_t>(std::min<std::size_t>(observe, window < 2 ? 0 : window - 2));
+  if (observe < 3) {
+    std::fprintf(stderr, "warning: validation sequences of %zu frames: too short to calibrate the attitude noise; "
+                 "none stored\n", window);
+    *entry = {{"stored", false}, {"reason", "validation sequences of " + std::to_string(window) + " frames"}};
+    return build(spec);
+  }
+  const AttitudeNoiseCalibration cal = calibrate_attitude_noise(model_bytes, sequences, image_bytes, observe);
+  // An encoder whose residuals are beyond a radian has learned no attitude:
+  // its file keeps no noise, and a filter on it has only the defaults.
+  const bool stored = cal.noise.measurement_sigma > 0.0f && cal.noise.measurement_sigma <= rbd::kMaxMeasurementSigma;
+  if (stored) {
+    spec.attitude_noise = cal.noise;
+  } else {
+    std::fprintf(stderr, "warning: attitude noise %.3g rad is beyond %.3g rad: not stored in the file\n",
+                 static_cast<double>(cal.noise.measurement_sigma), static_cast<double>(rbd::kMaxMeasurementSigma));
+  }
+  *entry = {{"stored", stored},
+            {"measurement_sigma_rad", cal.noise.measurement_sigma},
+            {"measurement_sigma_deg", static_cast<double>(cal.noise.measurement_sigma) * 180.0 / M_PI},
+            {"window", cal.noise.window},
+            {"observed", cal.noise.observed},
+            {"residuals", cal.noise.residuals},
+            {"sigma_grid_deg", std::vector<double>(std::begin(kNoiseSigmaGridDeg), std::end(kNoiseSigmaGridDeg))},
+            {"prediction_error_deg", cal.prediction_error_deg},
+            {"fit_residual_scale_deg", cal.residual_scale_rad * 180.0 / M_PI},
+            {"sequences", cal.sequences},
+            {"sequences_failed", cal.sequences_failed},
+            {"median_residual_deg", cal.median_residual_deg},
+            {"p90_residual_deg", cal.p90_residual_deg},
+            {"fit_residuals_beyond_gate_fraction", cal.beyond_gate_fraction}};
+  return build(spec);
+}
+
+void print_attitude_noise(const nlohmann::json& noise) {
+  for (const char* file : {"f32", "int8"}) {
+    if (!noise.contains(file)) continue;
+    const nlohmann::json& e = noise.at(file);
+    if (!e.contains("measurement_sigma_deg")) continue;
+    std::printf("attitude noise, %s: sigma %.2f deg per axis, the filter's best prediction of frames %u..%u from "
+                "0..%u (%zu sequences, %zu not encoded); the state fit's residuals: scale %.2f deg, median %.2f deg\n",
+                file, e.at("measurement_sigma_deg").get<double>(), e.at("observed").get<unsigned>(),
+                e.at("window").get<unsigned>() - 1, e.at("observed").get<unsigned>() - 1,
+                e.at("sequences").get<std::size_t>(), e.at("sequences_failed").get<std::size_t>(),
+                e.at("fit_residual_scale_deg").get<double>(), e.at("median_residual_deg").get<double>());
+  }
 }
 
 }  // namespace rbd::exporter

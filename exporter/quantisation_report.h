@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -69,8 +70,30 @@ struct Int8Steps {
   std::string range_search = "output";
   bool bias_correction = true;
 };
+// `int8_spec` (optional) receives the spec the file was built from (with
+// the bias correction's biases), for add_attitude_noise.
 std::string quantise_int8(const ModelSpec& spec, const std::string& f32_model_bytes,
                           const std::vector<std::vector<std::uint8_t>>& calibration_frames, Calibration* cal,
-                          const Int8Steps& steps, nlohmann::json* report);
+                          const Int8Steps& steps, nlohmann::json* report, ModelSpec* int8_spec = nullptr);
+
+// The first min(window, frames) frames of each of the given (validation)
+// trajectories, as attitude_noise.h's sequences.
+inline constexpr std::int64_t kNoiseWindow = 30;   // frames per sequence
+inline constexpr std::uint32_t kNoiseObserved = 10;  // of them, seen by the filter
+std::vector<std::vector<const std::uint8_t*>> noise_sequences(const rbd::trainer::Dataset& data,
+                                                              const std::vector<std::int64_t>& trajectories,
+                                                              std::int64_t window);
+
+// Calibrates a built file's attitude noise on `sequences`
+// (attitude_noise.h) and builds it again with it: build(spec) with
+// spec.attitude_noise set. Returns the new file; `entry` gets the report's
+// "attitude_noise" entry.
+std::string add_attitude_noise(const std::string& model_bytes, ModelSpec spec,
+                               const std::vector<std::vector<const std::uint8_t*>>& sequences,
+                               std::size_t image_bytes, std::uint32_t observe, const std::function<std::string(const ModelSpec&)>& build,
+                               nlohmann::json* entry);
+// One line per file of the report's "attitude_noise" entry ({"f32": ...,
+// "int8": ...}, either may be absent).
+void print_attitude_noise(const nlohmann::json& noise);
 
 }  // namespace rbd::exporter

@@ -37,7 +37,9 @@ int main(int argc, char** argv) {
       "on test trajectories). The networks, J, dt and provenance are the float file's."};
   std::string model_path, data_dir, split_file, out, float_report, calib_method = "mse", range_search = "output",
               bias_correction = "on";
-  int calib_frames = 512, report_trajectories = 50;
+  int calib_frames = 512, report_trajectories = 50, noise_trajectories = 100;
+  std::int64_t noise_window = rbd::exporter::kNoiseWindow;
+  bool rewrite_float = false;
   double calib_percentile = 99.99;
   app.add_option("--model", model_path, "float32 model file (.f32.rbdm)")->required()->check(CLI::ExistingFile);
   app.add_option("--data", data_dir, "dataset folder the model was trained on (its training frames calibrate)")
@@ -64,6 +66,15 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   app.add_option("--report-trajectories", report_trajectories, "test trajectories scored in the report")
       ->check(CLI::Range(1, 100000))->capture_default_str();
+  app.add_option("--noise-trajectories", noise_trajectories,
+                 "validation trajectories whose state-fit residuals calibrate the attitude noise (as rbd-export)")
+      ->check(CLI::Range(1, 100000))->capture_default_str();
+  app.add_option("--noise-window", noise_window,
+                 "frames per validation sequence of the attitude noise calibration (the filter sees the first 10)")
+      ->check(CLI::Range(12, 256))->capture_default_str();
+  app.add_flag("--rewrite-float", rewrite_float,
+               "also write OUT.f32.rbdm: the float file with its own calibrated attitude noise (format version 2); "
+               "its networks, J, dt and provenance are unchanged");
   CLI11_PARSE(app, argc, argv);
   try {
     const auto start = std::chrono::steady_clock::now();
@@ -92,11 +103,26 @@ int main(int argc, char** argv) {
     options.percentile = calib_percentile;
     const std::vector<std::vector<std::uint8_t>> calib = rbd::exporter::calibration_frames(data, split, calib_frames);
     rbd::exporter::Calibration cal = rbd::exporter::calibrate(f32, calib, options);
-    nlohmann::json int8_steps;
-    const std::string i8 = rbd::exporter::quantise_int8(spec, f32, calib, &cal, {range_search, bias_correction == "on"},
-                                                        &int8_steps);
+    nlohmann::json int8_steps, noise;
+    rbd::exporter::ModelSpec int8_spec;
+    std::vector<std::int64_t> noise_val = split.val;
+    noise_val.resize(std::min<std::size_t>(noise_val.size(), static_cast<std::size_t>(noise_trajectories)));
+    const auto noise_seq = rbd::exporter::noise_sequences(data, noise_val, noise_window);
+    const std::string i8_without_noise = rbd::exporter::quantise_int8(
+        spec, f32, calib, &cal, {range_search, bias_correction == "on"}, &int8_steps, &int8_spec);
+    const std::string i8 = rbd::exporter::add_attitude_noise(
+        i8_without_noise, int8_spec, noise_seq, static_cast<std::size_t>(data.image_bytes()), rbd::exporter::kNoiseObserved,
+        [&cal](const rbd::exporter::ModelSpec& s) { return rbd::exporter::build_int8_model(s, cal); }, &noise["int8"]);
+    std::string f32_out;
+    if (rewrite_float) {
+      rbd::exporter::ModelSpec float_spec = rbd::exporter::spec_from_f32_model(f32);
+      f32_out = rbd::exporter::add_attitude_noise(f32, float_spec, noise_seq, static_cast<std::size_t>(data.image_bytes()),
+                                                  rbd::exporter::kNoiseObserved, rbd::exporter::build_f32_model,
+                                                  &noise["f32"]);
+    }
 
-    rbd::exporter::RuntimeModel rt32(f32), rt8(i8);
+    rbd::exporter::RuntimeModel rt32(rewrite_float ? f32_out : f32), rt8(i8);
+    const std::string f32_path = rewrite_float ? out + ".f32.rbdm" : model_path;
     std::vector<std::int64_t> test = split.test;
     test.resize(std::min<std::size_t>(test.size(), static_cast<std::size_t>(report_trajectories)));
     const rbd::exporter::Int8Comparison comparison = rbd::exporter::compare_int8_with_f32(rt32, rt8, data, test, 30);
@@ -107,7 +133,8 @@ int main(int argc, char** argv) {
     report["dataset"] = fs::proximate(data_dir).string();
     report["dataset_hash"] = hash;
     report["requantised_from"] = {{"model", model_path}, {"split", split_file.empty() ? "default (seed 0)" : split_file}};
-    rbd::exporter::add_int8_report(&report, model_path, out + ".int8.rbdm", rt32, rt8, comparison);
+    rbd::exporter::add_int8_report(&report, f32_path, out + ".int8.rbdm", rt32, rt8, comparison);
+    report["attitude_noise"] = noise;
     report["calibration"] = {{"frames", cal.frames}, {"method", rbd::exporter::describe(options)}, {"range_search", int8_steps["range_search"]},
                              {"bias_correction", int8_steps["bias_correction"]}};
     if (!earlier.is_null()) {
@@ -116,10 +143,15 @@ int main(int argc, char** argv) {
     }
     report["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (!fs::path(out).parent_path().empty()) fs::create_directories(fs::path(out).parent_path());
+    if (rewrite_float) {
+      rbd::host::write_file_atomic(out + ".f32.rbdm", f32_out);
+      std::printf("wrote %s.f32.rbdm (%zu bytes)\n", out.c_str(), f32_out.size());
+    }
     rbd::host::write_file_atomic(out + ".int8.rbdm", i8);
     rbd::host::write_file_atomic(out + ".report.json", report.dump(2) + "\n");
     std::printf("wrote %s.int8.rbdm (%zu bytes), %s.report.json\n", out.c_str(), i8.size(), out.c_str());
     rbd::exporter::print_int8_comparison(comparison);
+    rbd::exporter::print_attitude_noise(noise);
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "rbd-requantize: %s\n", e.what());

@@ -152,6 +152,8 @@ if(RBD_BUILD_HOST_TOOLS)
   target_link_libraries(model_test PRIVATE rbd::exporter_core)
   rbd_host_test(calibration_test)
   target_link_libraries(calibration_test PRIVATE rbd::exporter_core)
+  rbd_host_test(attitude_noise_test)
+  target_link_libraries(attitude_noise_test PRIVATE rbd::exporter_core)
   rbd_host_test(relabel_test)
   target_link_libraries(relabel_test PRIVATE rbd::relabel)
 

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "model_file.h"
+#include "rbd/attitude_tracker.h"
 #include "rbd_model_generated.h"
 
 namespace {
@@ -130,6 +131,10 @@ int main(int argc, char** argv) {
       j["principal_moments_normalised"] = {moments[0] / moments[2], moments[1] / moments[2], 1.0};
       j["dt"] = m.integrator.dt;
       j["substeps"] = m.integrator.substeps;
+      if (const auto* n = root->attitude_noise()) {
+        j["attitude_noise"] = {{"measurement_sigma_rad", n->measurement_sigma()}, {"residuals", n->residuals()},
+                               {"window", n->window()}, {"observed", n->observed()}};
+      }
       if (p) {
         j["provenance"] = {{"body", str(p->body())}, {"dataset", str(p->dataset())}, {"dataset_hash", str(p->dataset_hash())},
                            {"run", str(p->run())}, {"checkpoint", str(p->checkpoint())},
@@ -168,6 +173,15 @@ int main(int argc, char** argv) {
     }
     std::printf("  principal moments %.6g %.6g %.6g, normalised %.4f %.4f 1\n", moments[0], moments[1], moments[2],
                 moments[0] / moments[2], moments[1] / moments[2]);
+    if (const auto* n = root->attitude_noise()) {
+      std::printf("\nattitude noise (the filter's measurement): sigma %.3f deg per axis, chosen on %u encoded frames "
+                  "(sequences of %u, the filter seeing %u)\n",
+                  static_cast<double>(n->measurement_sigma()) * 57.29577951308232, n->residuals(), n->window(),
+                  n->observed());
+    } else {
+      std::printf("\nattitude noise: none in the file (the filter's default, %.1f deg)\n",
+                  static_cast<double>(rbd::default_tracker_config().noise.measurement_sigma) * 57.29577951308232);
+    }
     std::printf("\narena: %zu bytes (rbd::required_arena_bytes)\n", rbd::required_arena_bytes(m));
     return 0;
   } catch (const std::exception& e) {

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <random>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -82,7 +83,7 @@ struct TrajectoryScore {
 // How the state at the last seen frame is estimated from N >= 3 frames.
 struct FilterSettings {
   bool enabled = false;            // the attitude filter instead of the batch fit
-  float sigma_rad = 0.07f;         // the encoder's attitude error per axis, 1 sigma
+  float sigma_rad = 0.0f;          // the encoder's attitude error per axis, 1 sigma (0: the model file's)
   std::uint32_t drop_every = 0;    // frames t >= 2 with t % drop_every == 0 are missing (0: none)
   std::uint32_t acquire_frames = 5;  // the batch fit's frames that start the filter (3 .. rbd::kTrackerHistory)
 };
@@ -95,8 +96,7 @@ struct FilterSettings {
 // gate refused.
 rbd::Status filtered_state(const rbd::Model& m, const std::vector<rbd::Mat3>& seen, const FilterSettings& fs,
                            rbd::RigidBodyState* out, std::uint32_t* rejected) {
-  rbd::TrackerConfig config = rbd::default_tracker_config();
-  config.noise.measurement_sigma = fs.sigma_rad;
+  rbd::TrackerConfig config = rbd::tracker_config_with_sigma(fs.sigma_rad > 0.0f ? fs.sigma_rad : m.measurement_sigma);
   config.acquire_frames = fs.acquire_frames;
   rbd::AttitudeTracker tracker{};
   rbd::Status st = rbd::tracker_init(config, &tracker);
@@ -122,14 +122,30 @@ struct ScoringContext {
   std::function<Eigen::Vector3d(std::int64_t, std::int64_t)> true_omega;
   std::size_t image_bytes;
   std::uint32_t observe, horizon;
+  double image_noise;  // pixel levels, 1 sigma, added to the seen frames (0: none)
 };
+
+// Frame t of trajectory k as the camera gives it: with image noise, each
+// pixel plus a normal draw of that sigma (seeded by k and t), rounded and
+// clamped to [0, 255].
+Image seen_frame(const ScoringContext& c, std::int64_t k, std::int64_t t) {
+  const std::uint8_t* f = c.frame(k, t);
+  Image out(f, f + c.image_bytes);
+  if (c.image_noise <= 0.0) return out;
+  std::mt19937_64 rng(0x9E3779B97F4A7C15ull ^ (static_cast<std::uint64_t>(k) << 20) ^ static_cast<std::uint64_t>(t));
+  std::normal_distribution<double> noise(0.0, c.image_noise);
+  for (std::uint8_t& p : out) p = static_cast<std::uint8_t>(std::clamp(std::lround(p + noise(rng)), 0L, 255L));
+  return out;
+}
 
 // Frames 0 .. observe-1 -> state -> frames observe .. observe+horizon-1.
 TrajectoryScore score_trajectory(const ScoringContext& c, std::int64_t k, bool keep_strip) {
   TrajectoryScore r;
   std::vector<rbd::Mat3> seen(c.observe);
+  std::vector<Image> camera;
+  for (std::uint32_t t = 0; t < c.observe; ++t) camera.push_back(seen_frame(c, k, t));
   for (std::uint32_t t = 0; t < c.observe; ++t) {
-    if (r.refused(c.predictor->encode(c.frame(k, t), c.image_bytes, &seen[t]), "encode")) return r;
+    if (r.refused(c.predictor->encode(camera[t].data(), c.image_bytes, &seen[t]), "encode")) return r;
     r.encoded.push_back(to_eigen(seen[t]));
     r.encoded_truth.push_back(c.true_R(k, t));
   }
@@ -138,7 +154,7 @@ TrajectoryScore score_trajectory(const ScoringContext& c, std::int64_t k, bool k
   rbd::EstimatedState s{};
   std::uint32_t skip = 0;
   if (c.observe == 2) {
-    if (r.refused(c.predictor->estimate_state(c.frame(k, 0), c.frame(k, 1), c.image_bytes, &s), "estimate_state")) {
+    if (r.refused(c.predictor->estimate_state(camera[0].data(), camera[1].data(), c.image_bytes, &s), "estimate_state")) {
       return r;
     }
     skip = 1;
@@ -214,15 +230,22 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(2u, rbd::kMaxFitFrames))
       ->capture_default_str();
   std::string estimator = "fit";
-  double filter_sigma_deg = 4.0;
+  double filter_sigma_deg = 0.0, image_noise = 0.0;
   FilterSettings filter;
   app.add_option("--estimator", estimator,
                  "with --observe N >= 3: fit (the batch state fit, estimate_state_fitted) or filter (the attitude "
                  "filter over the N frames, rbd/attitude_filter.h)")
       ->check(CLI::IsMember({"fit", "filter"}))
       ->capture_default_str();
-  app.add_option("--filter-sigma-deg", filter_sigma_deg, "with --estimator filter: the encoder's attitude error per axis")
-      ->check(CLI::Range(0.01, 90.0))
+  app.add_option("--filter-sigma-deg", filter_sigma_deg,
+                 "with --estimator filter: the encoder's attitude error per axis (0: the model file's calibrated "
+                 "attitude noise, 4 where the file has none)")
+      ->check(CLI::Range(0.0, 90.0))
+      ->capture_default_str();
+  app.add_option("--image-noise", image_noise,
+                 "add normal noise of this sigma (pixel levels, 0..255 scale) to every seen frame before it is encoded "
+                 "(seeded by trajectory and frame; the scores compare with the clean frames)")
+      ->check(CLI::Range(0.0, 128.0))
       ->capture_default_str();
   app.add_option("--drop-every", filter.drop_every,
                  "with --estimator filter: frames t >= 2 with t % K == 0 are missing (5: 20 % of the frames; 0: none)")
@@ -319,7 +342,12 @@ int main(int argc, char** argv) {
       const double* w = omegas.as_float64() + (k * frames + t) * 3;
       return Eigen::Vector3d(w[0], w[1], w[2]);
     };
-    const ScoringContext ctx{&m, filter, &predictor, frame, true_R, true_omega, image_bytes, observe, horizon};
+    if (filter.enabled && filter.sigma_rad <= 0.0f) {
+      filter.sigma_rad = predictor.tracker_config().noise.measurement_sigma;  // the file's, or the default
+      filter_sigma_deg = static_cast<double>(filter.sigma_rad) * kRadToDeg;
+    }
+    const ScoringContext ctx{&m,         filter,  &predictor, frame,      true_R,
+                             true_omega, image_bytes, observe, horizon, image_noise};
     std::vector<Eigen::Vector3d> omega_estimated, omega_true;
     std::uint64_t filter_rejected = 0;
     for (std::int64_t i = 0; i < count; ++i) {
@@ -402,6 +430,7 @@ int main(int argc, char** argv) {
     j["pixel_mse_x1e3"] = {{"mean", mse.mean}, {"std", mse.std}};
     j["observed_frames"] = observe;
     j["estimator"] = observe == 2 ? "two frames" : estimator;
+    j["image_noise"] = image_noise;
     if (filter.enabled) {
       j["filter"] = {{"sigma_deg", filter_sigma_deg}, {"drop_every", filter.drop_every},
                      {"acquire_frames", filter.acquire_frames},
@@ -436,6 +465,7 @@ int main(int argc, char** argv) {
                   observe == 2 ? "frames 0 and 1"
                   : filter.enabled ? ("the attitude filter over frames 0.." + std::to_string(observe - 1)).c_str()
                                    : ("the state fitted to frames 0.." + std::to_string(observe - 1)).c_str());
+      if (image_noise > 0.0) std::printf("  image noise             sigma %.1f pixel levels on the seen frames\n", image_noise);
       if (filter.enabled) {
         std::printf("  filter                  sigma %.2f deg, every %u-th frame missing, %llu measurements gated out\n",
                     filter_sigma_deg, filter.drop_every, static_cast<unsigned long long>(filter_rejected));

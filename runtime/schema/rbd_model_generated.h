@@ -53,6 +53,9 @@ struct DynamicsBuilder;
 struct Provenance;
 struct ProvenanceBuilder;
 
+struct AttitudeNoise;
+struct AttitudeNoiseBuilder;
+
 struct Model;
 struct ModelBuilder;
 
@@ -1671,6 +1674,89 @@ inline flatbuffers::Offset<Provenance> CreateProvenanceDirect(
       notes__);
 }
 
+struct AttitudeNoise FLATBUFFERS_FINAL_CLASS : private flatbuffers::Table {
+  typedef AttitudeNoiseBuilder Builder;
+  enum FlatBuffersVTableOffset FLATBUFFERS_VTABLE_UNDERLYING_TYPE {
+    VT_MEASUREMENT_SIGMA = 4,
+    VT_RESIDUALS = 6,
+    VT_WINDOW = 8,
+    VT_OBSERVED = 10
+  };
+  float measurement_sigma() const {
+    return GetField<float>(VT_MEASUREMENT_SIGMA, 0.0f);
+  }
+  bool mutate_measurement_sigma(float _measurement_sigma = 0.0f) {
+    return SetField<float>(VT_MEASUREMENT_SIGMA, _measurement_sigma, 0.0f);
+  }
+  uint32_t residuals() const {
+    return GetField<uint32_t>(VT_RESIDUALS, 0);
+  }
+  bool mutate_residuals(uint32_t _residuals = 0) {
+    return SetField<uint32_t>(VT_RESIDUALS, _residuals, 0);
+  }
+  uint32_t window() const {
+    return GetField<uint32_t>(VT_WINDOW, 0);
+  }
+  bool mutate_window(uint32_t _window = 0) {
+    return SetField<uint32_t>(VT_WINDOW, _window, 0);
+  }
+  uint32_t observed() const {
+    return GetField<uint32_t>(VT_OBSERVED, 0);
+  }
+  bool mutate_observed(uint32_t _observed = 0) {
+    return SetField<uint32_t>(VT_OBSERVED, _observed, 0);
+  }
+  bool Verify(flatbuffers::Verifier &verifier) const {
+    return VerifyTableStart(verifier) &&
+           VerifyField<float>(verifier, VT_MEASUREMENT_SIGMA, 4) &&
+           VerifyField<uint32_t>(verifier, VT_RESIDUALS, 4) &&
+           VerifyField<uint32_t>(verifier, VT_WINDOW, 4) &&
+           VerifyField<uint32_t>(verifier, VT_OBSERVED, 4) &&
+           verifier.EndTable();
+  }
+};
+
+struct AttitudeNoiseBuilder {
+  typedef AttitudeNoise Table;
+  flatbuffers::FlatBufferBuilder &fbb_;
+  flatbuffers::uoffset_t start_;
+  void add_measurement_sigma(float measurement_sigma) {
+    fbb_.AddElement<float>(AttitudeNoise::VT_MEASUREMENT_SIGMA, measurement_sigma, 0.0f);
+  }
+  void add_residuals(uint32_t residuals) {
+    fbb_.AddElement<uint32_t>(AttitudeNoise::VT_RESIDUALS, residuals, 0);
+  }
+  void add_window(uint32_t window) {
+    fbb_.AddElement<uint32_t>(AttitudeNoise::VT_WINDOW, window, 0);
+  }
+  void add_observed(uint32_t observed) {
+    fbb_.AddElement<uint32_t>(AttitudeNoise::VT_OBSERVED, observed, 0);
+  }
+  explicit AttitudeNoiseBuilder(flatbuffers::FlatBufferBuilder &_fbb)
+        : fbb_(_fbb) {
+    start_ = fbb_.StartTable();
+  }
+  flatbuffers::Offset<AttitudeNoise> Finish() {
+    const auto end = fbb_.EndTable(start_);
+    auto o = flatbuffers::Offset<AttitudeNoise>(end);
+    return o;
+  }
+};
+
+inline flatbuffers::Offset<AttitudeNoise> CreateAttitudeNoise(
+    flatbuffers::FlatBufferBuilder &_fbb,
+    float measurement_sigma = 0.0f,
+    uint32_t residuals = 0,
+    uint32_t window = 0,
+    uint32_t observed = 0) {
+  AttitudeNoiseBuilder builder_(_fbb);
+  builder_.add_observed(observed);
+  builder_.add_window(window);
+  builder_.add_residuals(residuals);
+  builder_.add_measurement_sigma(measurement_sigma);
+  return builder_.Finish();
+}
+
 struct Model FLATBUFFERS_FINAL_CLASS : private flatbuffers::Table {
   typedef ModelBuilder Builder;
   enum FlatBuffersVTableOffset FLATBUFFERS_VTABLE_UNDERLYING_TYPE {
@@ -1680,7 +1766,8 @@ struct Model FLATBUFFERS_FINAL_CLASS : private flatbuffers::Table {
     VT_ENCODER = 10,
     VT_DECODER = 12,
     VT_DYNAMICS = 14,
-    VT_PROVENANCE = 16
+    VT_PROVENANCE = 16,
+    VT_ATTITUDE_NOISE = 18
   };
   uint32_t format_version() const {
     return GetField<uint32_t>(VT_FORMAT_VERSION, 0);
@@ -1724,6 +1811,12 @@ struct Model FLATBUFFERS_FINAL_CLASS : private flatbuffers::Table {
   rbd::schema::Provenance *mutable_provenance() {
     return GetPointer<rbd::schema::Provenance *>(VT_PROVENANCE);
   }
+  const rbd::schema::AttitudeNoise *attitude_noise() const {
+    return GetPointer<const rbd::schema::AttitudeNoise *>(VT_ATTITUDE_NOISE);
+  }
+  rbd::schema::AttitudeNoise *mutable_attitude_noise() {
+    return GetPointer<rbd::schema::AttitudeNoise *>(VT_ATTITUDE_NOISE);
+  }
   bool Verify(flatbuffers::Verifier &verifier) const {
     return VerifyTableStart(verifier) &&
            VerifyField<uint32_t>(verifier, VT_FORMAT_VERSION, 4) &&
@@ -1738,6 +1831,8 @@ struct Model FLATBUFFERS_FINAL_CLASS : private flatbuffers::Table {
            verifier.VerifyTable(dynamics()) &&
            VerifyOffset(verifier, VT_PROVENANCE) &&
            verifier.VerifyTable(provenance()) &&
+           VerifyOffset(verifier, VT_ATTITUDE_NOISE) &&
+           verifier.VerifyTable(attitude_noise()) &&
            verifier.EndTable();
   }
 };
@@ -1767,6 +1862,9 @@ struct ModelBuilder {
   void add_provenance(flatbuffers::Offset<rbd::schema::Provenance> provenance) {
     fbb_.AddOffset(Model::VT_PROVENANCE, provenance);
   }
+  void add_attitude_noise(flatbuffers::Offset<rbd::schema::AttitudeNoise> attitude_noise) {
+    fbb_.AddOffset(Model::VT_ATTITUDE_NOISE, attitude_noise);
+  }
   explicit ModelBuilder(flatbuffers::FlatBufferBuilder &_fbb)
         : fbb_(_fbb) {
     start_ = fbb_.StartTable();
@@ -1789,8 +1887,10 @@ inline flatbuffers::Offset<Model> CreateModel(
     flatbuffers::Offset<rbd::schema::Network> encoder = 0,
     flatbuffers::Offset<rbd::schema::Network> decoder = 0,
     flatbuffers::Offset<rbd::schema::Dynamics> dynamics = 0,
-    flatbuffers::Offset<rbd::schema::Provenance> provenance = 0) {
+    flatbuffers::Offset<rbd::schema::Provenance> provenance = 0,
+    flatbuffers::Offset<rbd::schema::AttitudeNoise> attitude_noise = 0) {
   ModelBuilder builder_(_fbb);
+  builder_.add_attitude_noise(attitude_noise);
   builder_.add_provenance(provenance);
   builder_.add_dynamics(dynamics);
   builder_.add_decoder(decoder);

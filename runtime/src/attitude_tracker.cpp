@@ -70,6 +70,14 @@ TrackerConfig default_tracker_config() noexcept {
   return c;
 }
 
+TrackerConfig tracker_config_with_sigma(float measurement_sigma) noexcept {
+  TrackerConfig c = default_tracker_config();
+  if (measurement_sigma > 0.0f) {
+    c.noise.measurement_sigma = measurement_sigma;
+  }
+  return c;
+}
+
 Status tracker_init(const TrackerConfig& config, AttitudeTracker* tracker) noexcept {
   if (tracker == nullptr || !config_ok(config)) {
     return Status::kInvalidArgument;

@@ -32,6 +32,11 @@ const rbd::AttitudeTracker* as_tracker(const rbd_tracker* t) {
   return std::launder(static_cast<const rbd::AttitudeTracker*>(static_cast<const void*>(t->opaque)));
 }
 
+rbd_tracker_config to_c(const rbd::TrackerConfig& c) {
+  return {c.noise.measurement_sigma, c.noise.process_attitude, c.noise.process_momentum, c.noise.gate,
+          c.acquire_frames,          c.reacquire_after};
+}
+
 rbd::TrackerConfig from_c(const rbd_tracker_config& c) {
   return {{c.measurement_sigma, c.process_attitude, c.process_momentum, c.gate}, c.acquire_frames, c.reacquire_after};
 }
@@ -204,10 +209,10 @@ const char* rbd_status_name(rbd_status status) {
   return rbd::status_name(static_cast<rbd::Status>(status));
 }
 
-rbd_tracker_config rbd_tracker_default_config(void) {
-  const rbd::TrackerConfig c = rbd::default_tracker_config();
-  return {c.noise.measurement_sigma, c.noise.process_attitude, c.noise.process_momentum, c.noise.gate,
-          c.acquire_frames,          c.reacquire_after};
+rbd_tracker_config rbd_tracker_default_config(void) { return to_c(rbd::default_tracker_config()); }
+
+rbd_tracker_config rbd_tracker_model_config(const rbd_predictor* predictor) {
+  return predictor == nullptr ? to_c(rbd::default_tracker_config()) : to_c(as_predictor(predictor)->tracker_config());
 }
 
 rbd_status rbd_filter_init(const rbd_predictor* predictor, const rbd_tracker_config* config, rbd_tracker* tracker) {

@@ -468,6 +468,25 @@ Status check_dynamics(const Checker& c, const schema::Dynamics* dyn, Model* m) n
   return Status::kOk;
 }
 
+// Version 2's optional attitude noise: finite, in (0, kMaxMeasurementSigma],
+// from at least one residual; a version 1 file has none.
+Status check_attitude_noise(const Checker& c, const schema::Model* root, Model* m) noexcept {
+  const schema::AttitudeNoise* noise = root->attitude_noise();
+  m->measurement_sigma = 0.0f;
+  if (noise == nullptr) {
+    return Status::kOk;
+  }
+  if (root->format_version() < 2u) {
+    return c.fail(Status::kModelParameters, "attitude_noise in a version 1 file");
+  }
+  const float sigma = noise->measurement_sigma();
+  if (!detmath::is_finite(sigma) || !(sigma > 0.0f) || sigma > kMaxMeasurementSigma || noise->residuals() == 0u) {
+    return c.fail(Status::kModelParameters, "attitude_noise: measurement_sigma not in (0, 1] rad, or no residuals");
+  }
+  m->measurement_sigma = sigma;
+  return Status::kOk;
+}
+
 // Both ping-pong buffers, each as large as the largest tensor that lands in it.
 std::size_t arena_bytes(const Model& m) noexcept {
   const std::size_t element = m.number_type == NumberType::kFloat32 ? 4u : 1u;
@@ -492,7 +511,7 @@ Status load_model(const std::uint8_t* bytes, std::size_t size, Model* model, Mod
     return st;
   }
   const schema::Model* root = schema::GetModel(bytes);
-  if (root->format_version() != kModelFormatVersion) {
+  if (root->format_version() < kOldestModelFormatVersion || root->format_version() > kModelFormatVersion) {
     return c.fail(Status::kModelVersion, "unsupported format_version");
   }
   Model m{};
@@ -535,6 +554,10 @@ Status load_model(const std::uint8_t* bytes, std::size_t size, Model* model, Mod
   c.layer = -1;
 
   st = check_dynamics(c, root->dynamics(), &m);
+  if (!ok(st)) {
+    return st;
+  }
+  st = check_attitude_noise(c, root, &m);
   if (!ok(st)) {
     return st;
   }

@@ -215,6 +215,10 @@ Status Predictor::estimate_state_fitted(const Mat3* inertial_R_body, std::uint32
   return Status::kOk;
 }
 
+TrackerConfig Predictor::tracker_config() const noexcept {
+  return tracker_config_with_sigma(model_ == nullptr ? 0.0f : model_->measurement_sigma);
+}
+
 Status Predictor::filter_init(const TrackerConfig& config, AttitudeTracker* tracker) const noexcept {
   if (model_ == nullptr) {
     return Status::kNotInitialised;

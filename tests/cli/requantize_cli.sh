@@ -14,7 +14,7 @@ fail() { echo "FAIL: $*"; exit 1; }
 
 out=$("$BIN/rbd-requantize" --model "$work/test.f32.rbdm" --data "$work/data" --out "$work/rq" \
   --calib-frames 16 --report-trajectories 3 2>&1) || fail "requantize: $out"
-"$BIN/rbd-inspect" "$work/rq.int8.rbdm" | grep -q "valid rbd model, format version 1, int8" || fail "int8 file does not verify"
+"$BIN/rbd-inspect" "$work/rq.int8.rbdm" | grep -q "valid rbd model, format version 2, int8" || fail "int8 file does not verify"
 "$BIN/rbd-inspect" "$work/rq.int8.rbdm" | grep -q "notes: int8, requantised from test.f32.rbdm" || fail "notes"
 python3 - "$work/rq.report.json" <<'P' || fail "report: $(cat "$work/rq.report.json")"
 import json, sys
@@ -27,7 +27,24 @@ assert r["calibration"]["frames"] == 16, r["calibration"]
 assert r["pixel_mse_x1e3"]["trajectories"] + r["pixel_mse_x1e3"]["refused_by_the_runtime"]["int8"] >= 1, r
 assert r["int8_vs_f32_latent_attitude_deg"]["frames"] > 0, r
 assert r["files"]["int8_bytes"] > 0 and "libtorch_vs_runtime_f32" not in r, r
+n = r["attitude_noise"]["int8"]
+assert n["stored"] and n["window"] == 9 and n["observed"] == 7, n  # 9 frames: 7 seen, 2 predicted
+i = n["prediction_error_deg"].index(min(n["prediction_error_deg"]))
+assert abs(n["measurement_sigma_deg"] - n["sigma_grid_deg"][i]) < 1e-4, n  # the grid's best
+assert "f32" not in r["attitude_noise"], r["attitude_noise"]
 P
+"$BIN/rbd-inspect" "$work/rq.int8.rbdm" | grep -q "attitude noise (the filter's measurement): sigma" || fail "inspect shows no attitude noise"
+"$BIN/rbd-inspect" "$work/test.f32.rbdm" | grep -q "attitude noise: none in the file" || fail "inspect: a file without noise"
+
+# --rewrite-float: the float file again, with its own noise; its networks and J unchanged.
+"$BIN/rbd-requantize" --model "$work/test.f32.rbdm" --data "$work/data" --out "$work/rewritten" --calib-frames 16 \
+  --report-trajectories 3 --range-search none --rewrite-float >/dev/null 2>&1 || fail "requantize --rewrite-float"
+"$BIN/rbd-inspect" "$work/rewritten.f32.rbdm" | grep -q "attitude noise (the filter's measurement)" || fail "rewritten float file has no noise"
+summary='import json,sys; j=json.load(sys.stdin); print(j["encoder"], j["decoder"], j["principal_moments_normalised"], j["dt"])'
+[ "$("$BIN/rbd-inspect" --json "$work/rewritten.f32.rbdm" | python3 -c "$summary")" = \
+  "$("$BIN/rbd-inspect" --json "$work/test.f32.rbdm" | python3 -c "$summary")" ] || fail "rewritten float file: other networks or J"
+python3 -c 'import json,sys; r=json.load(open(sys.argv[1])); assert r["attitude_noise"]["f32"]["stored"] and r["files"]["f32"].endswith("rewritten.f32.rbdm"), r["files"]' \
+  "$work/rewritten.report.json" || fail "report of --rewrite-float"
 
 # Without the search: the same report format, no search figures.
 "$BIN/rbd-requantize" --model "$work/test.f32.rbdm" --data "$work/data" --out "$work/plain" --calib-frames 16 \

@@ -15,7 +15,7 @@ for m in test.f32.rbdm test.int8.rbdm; do
   "$BIN/rbd-inspect" --json "$work/$m" | grep -q '"arena_bytes"' || fail "inspect --json $m"
   # flatc decodes every exported model with the schema.
   flatc --json --strict-json --raw-binary -o "$work/json" "$SCHEMA" -- "$work/$m" || fail "flatc --json $m"
-  grep -q '"format_version": 1' "$work/json/${m%.rbdm}.json" || fail "flatc output of $m"
+  grep -q '"format_version": 2' "$work/json/${m%.rbdm}.json" || fail "flatc output of $m"
 done
 # A broken file: non-zero exit and the reason.
 head -c 1000 "$work/test.f32.rbdm" > "$work/cut.rbdm"

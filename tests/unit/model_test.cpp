@@ -482,6 +482,60 @@ TEST(Model, FilterCallsAreEncodeThenTheTracker) {
   EXPECT_EQ(m.predictor.filter_state(via_predictor, nullptr), rbd::Status::kInvalidArgument);
 }
 
+// Version 2's attitude noise: read back into Model::measurement_sigma, the
+// predictor's tracker configuration and the C API's; a version 1 file (none)
+// still loads, with the defaults; a noise out of range is refused.
+TEST(ModelFile, AttitudeNoiseIsReadAndVersion1FilesStillLoad) {
+  ModelSpec spec = rbd_test::paper_size_spec(5);
+  spec.attitude_noise = AttitudeNoiseSpec{0.05f, 1200, 20};
+  const std::string with_noise = build_f32_model(spec);
+  {
+    Loaded m(with_noise);
+    EXPECT_EQ(rbd::schema::GetModel(m.bytes.data())->format_version(), rbd::kModelFormatVersion);
+    EXPECT_EQ(m.model.measurement_sigma, 0.05f);
+    const rbd::TrackerConfig c = m.predictor.tracker_config();
+    EXPECT_EQ(c.noise.measurement_sigma, 0.05f);
+    EXPECT_EQ(c.noise.gate, rbd::default_tracker_config().noise.gate);
+    EXPECT_EQ(c.acquire_frames, rbd::default_tracker_config().acquire_frames);
+    rbd_model cm;
+    ASSERT_EQ(rbd_model_load(&cm, m.bytes.data(), m.bytes.size), 0);
+    std::vector<std::uint32_t> arena(rbd_required_arena_bytes(&cm) / 4);
+    rbd_predictor cp;
+    ASSERT_EQ(rbd_predictor_init(&cp, &cm, arena.data(), arena.size() * 4), 0);
+    EXPECT_EQ(rbd_tracker_model_config(&cp).measurement_sigma, 0.05f);
+    EXPECT_EQ(rbd_tracker_model_config(nullptr).measurement_sigma, rbd::default_tracker_config().noise.measurement_sigma);
+  }
+  spec.attitude_noise.reset();
+  {
+    AlignedModel v1(build_f32_model(spec));
+    rbd::schema::GetMutableModel(v1.data())->mutate_format_version(1);
+    rbd::Model model{};
+    ASSERT_EQ(rbd::load_model(v1.data(), v1.size, &model), rbd::Status::kOk);
+    EXPECT_EQ(model.measurement_sigma, 0.0f);
+    std::vector<std::uint32_t> arena(rbd::required_arena_bytes(model) / 4 + 1);
+    rbd::Predictor p;
+    ASSERT_EQ(p.init(model, arena.data(), arena.size() * 4), rbd::Status::kOk);
+    EXPECT_EQ(p.tracker_config().noise.measurement_sigma, rbd::default_tracker_config().noise.measurement_sigma);
+  }
+  auto mutated = [&](auto&& change) {
+    AlignedModel m(with_noise);
+    change(rbd::schema::GetMutableModel(m.data()));
+    rbd::Model model{};
+    return rbd::load_model(m.data(), m.size, &model);
+  };
+  EXPECT_EQ(mutated([](rbd::schema::Model* m) { m->mutate_format_version(1); }), rbd::Status::kModelParameters);
+  EXPECT_EQ(mutated([](rbd::schema::Model* m) { m->mutate_format_version(0); }), rbd::Status::kModelVersion);
+  for (const float bad : {-0.05f, 0.0f, 1.5f, std::nanf(""), INFINITY}) {
+    EXPECT_EQ(mutated([bad](rbd::schema::Model* m) { m->mutable_attitude_noise()->mutate_measurement_sigma(bad); }),
+              rbd::Status::kModelParameters)
+        << bad;
+  }
+  EXPECT_EQ(mutated([](rbd::schema::Model* m) { m->mutable_attitude_noise()->mutate_residuals(0); }),
+            rbd::Status::kModelParameters);
+  spec.attitude_noise = AttitudeNoiseSpec{1.5f, 10, 20};
+  EXPECT_THROW(build_f32_model(spec), std::invalid_argument);
+}
+
 // ---- malformed files ----
 rbd::Status load_status(const std::uint8_t* data, std::size_t size) {
   rbd::Model model{};
@@ -547,7 +601,7 @@ TEST(ModelFile, EachDefectHasItsOwnStatus) {
     EXPECT_EQ(load_status(m.data() + 1, m.size - 1), rbd::Status::kModelBufferInvalid);  // misaligned
     EXPECT_EQ(load_status(nullptr, 100), rbd::Status::kModelBufferInvalid);
   }
-  EXPECT_EQ(mutated([](rbd::schema::Model* m) { m->mutate_format_version(2); }), rbd::Status::kModelVersion);
+  EXPECT_EQ(mutated([](rbd::schema::Model* m) { m->mutate_format_version(3); }), rbd::Status::kModelVersion);
   EXPECT_EQ(mutated([](rbd::schema::Model* m) {
               auto* layer = m->mutable_encoder()->mutable_layers()->GetMutableObject(0);
               layer->mutable_output_shape()->mutate_height(27);  // conv1 must give 26
@@ -598,8 +652,12 @@ TEST(ModelFile, FloatFileReadsBackIntoItsSpec) {
   spec.J << 0.31, -0.043, 0.017, -0.043, 0.87, 0.021, 0.017, 0.021, 1.0;  // not diagonal: J^-1 has 9 roundings
   spec.dataset_hash = "fnv1a64:0123456789abcdef";
   spec.checkpoint = "last";
+  spec.attitude_noise = AttitudeNoiseSpec{0.07f, 400, 20};
   const std::string f32 = build_f32_model(spec);
   ModelSpec back = spec_from_f32_model(f32);
+  ASSERT_TRUE(back.attitude_noise.has_value());
+  EXPECT_EQ(back.attitude_noise->measurement_sigma, 0.07f);
+  EXPECT_EQ(back.attitude_noise->residuals, 400u);
   EXPECT_EQ(back.body, spec.body);
   EXPECT_EQ(back.run, spec.run);
   EXPECT_EQ(back.dataset_hash, spec.dataset_hash);

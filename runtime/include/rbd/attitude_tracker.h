@@ -45,6 +45,11 @@ struct TrackerConfig {
 // 99.9 % gate, 5 frames to acquire, 3 gated out to acquire again.
 TrackerConfig default_tracker_config() noexcept;
 
+// default_tracker_config() with measurement_sigma, where it is > 0 (a model
+// file's calibrated attitude noise, Model::measurement_sigma), in place of
+// the default 4 degrees.
+TrackerConfig tracker_config_with_sigma(float measurement_sigma) noexcept;
+
 struct AttitudeTracker {
   AttitudeFilter filter;                // valid once acquired
   bool acquired;

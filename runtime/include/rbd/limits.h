@@ -22,7 +22,12 @@ inline constexpr std::uint32_t kMaxRolloutSteps = 1u << 20;
 inline constexpr float kMaxStepRotation = 1.5f;
 
 // Model files (checked by load_model before any use).
-inline constexpr std::uint32_t kModelFormatVersion = 1;
+// The version the exporter writes; load_model reads kOldestModelFormatVersion
+// up to it (version 1: no attitude noise).
+inline constexpr std::uint32_t kModelFormatVersion = 2;
+inline constexpr std::uint32_t kOldestModelFormatVersion = 1;
+// The attitude noise a file may carry (rad): finite, in (0, kMaxMeasurementSigma].
+inline constexpr float kMaxMeasurementSigma = 1.0f;
 inline constexpr std::uint32_t kMaxLayers = 64;             // per network
 inline constexpr std::uint32_t kMaxChannels = 1024;
 inline constexpr std::uint32_t kMaxSpatial = 1024;          // tensor height or width

@@ -53,6 +53,10 @@ struct Model {
   NetworkPlan decoder;
   Inertia inertia;
   IntegratorConfig integrator;
+  // The encoder's attitude noise the exporter calibrated (rad, 1 sigma per
+  // axis; the file's attitude_noise); 0 where the file has none (version 1,
+  // or an exporter that did not calibrate it).
+  float measurement_sigma;
   std::size_t arena_bytes;
 };
 

@@ -69,6 +69,10 @@ class Predictor {
   // last frame (kNotInitialised until the tracker has acquired the body);
   // filter_predict rolls it out as rollout() does. kNotInitialised before
   // init(), kInvalidArgument for a null pointer.
+  // The tracker configuration for this model: the defaults with the
+  // file's calibrated attitude noise, where it has one
+  // (tracker_config_with_sigma); the defaults before init().
+  TrackerConfig tracker_config() const noexcept;
   Status filter_init(const TrackerConfig& config, AttitudeTracker* tracker) const noexcept;
   Status filter_update(const std::uint8_t* frame, std::size_t image_bytes, const TrackerConfig& config,
                        AttitudeTracker* tracker, FilterInnovation* innovation = nullptr) noexcept;

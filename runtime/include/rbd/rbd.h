@@ -79,6 +79,9 @@ typedef struct {
 } rbd_tracker_config;
 /* The runtime's defaults (rbd::default_tracker_config). */
 rbd_tracker_config rbd_tracker_default_config(void);
+/* The defaults with the model file's calibrated attitude noise, where it has
+ * one (Predictor::tracker_config); the defaults for a null predictor. */
+rbd_tracker_config rbd_tracker_model_config(const rbd_predictor* predictor);
 rbd_status rbd_filter_init(const rbd_predictor* predictor, const rbd_tracker_config* config, rbd_tracker* tracker);
 /* Encodes the frame and fuses it; *accepted (may be null) says whether the
  * filter took it (0 before acquisition and for a frame gated out). */
