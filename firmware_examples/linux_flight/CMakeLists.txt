@@ -8,8 +8,9 @@ add_executable(rbd-linux-flight $<TARGET_OBJECTS:rbd_linux_flight_objects>)
 target_link_libraries(rbd-linux-flight PRIVATE rbd::runtime)
 
 if(RBD_BUILD_TESTS)
-  # The shipped int8 prism model on the golden prism frames: runs here and
-  # under the cross emulator, and its output is the committed JSON lines.
+  # The shipped int8 prism model on the golden prism frames with the
+  # two-frame estimator: runs here and under the cross emulator, and its
+  # output is the committed JSON lines.
   string(JOIN " " rbd_flight_emulator ${CMAKE_CROSSCOMPILING_EMULATOR})
   add_test(NAME golden_linux_flight_loop
     COMMAND ${CMAKE_COMMAND} "-DEMULATOR=${rbd_flight_emulator}" -DPROGRAM=$<TARGET_FILE:rbd-linux-flight>
@@ -19,6 +20,31 @@ if(RBD_BUILD_TESTS)
             -DOUT=${CMAKE_CURRENT_BINARY_DIR}/linux_flight.jsonl
             -P ${CMAKE_CURRENT_SOURCE_DIR}/run_flight_test.cmake)
   set_tests_properties(golden_linux_flight_loop PROPERTIES LABELS unit)
+
+  # The attitude filter (--estimator filter) on a real prism sequence (24
+  # frames of a test trajectory, tests/golden/extract_sequence.py): every
+  # line checked against the rules and the physics of a clean sequence, then
+  # byte for byte against the committed lines; and the same sequence with
+  # gaps of one and two bad frames. Here and under the cross emulator too.
+  # After a change of models/prism.int8.rbdm the committed lines are
+  # regenerated with tests/golden/regenerate.sh, which runs
+  #   build/host-release/bin/rbd-linux-flight models/prism.int8.rbdm tests/golden/frames/prism_sequence \
+  #     --no-wait --estimator filter --predict 10 > tests/golden/expected/linux_flight_filter.jsonl
+  foreach(check golden gaps)
+    if(check STREQUAL "golden")
+      set(test golden_linux_flight_filter)
+    else()
+      set(test linux_flight_filter_gaps)
+    endif()
+    add_test(NAME ${test}
+      COMMAND ${CMAKE_COMMAND} "-DEMULATOR=${rbd_flight_emulator}" -DPROGRAM=$<TARGET_FILE:rbd-linux-flight>
+              -DMODEL=${PROJECT_SOURCE_DIR}/models/prism.int8.rbdm
+              -DFRAMES=${PROJECT_SOURCE_DIR}/tests/golden/frames/prism_sequence -DCHECK=${check}
+              -DEXPECTED=${PROJECT_SOURCE_DIR}/tests/golden/expected/linux_flight_filter.jsonl
+              -DOUT=${CMAKE_CURRENT_BINARY_DIR}/${test}.jsonl
+              -P ${CMAKE_CURRENT_SOURCE_DIR}/run_filter_test.cmake)
+    set_tests_properties(${test} PROPERTIES LABELS unit)
+  endforeach()
 
   # Every kind of bad frame, checked line by line; here and under the cross
   # emulator too.

@@ -38,4 +38,6 @@ void line_append_vec3(JsonLine* line, const rbd::Vec3& v) noexcept {
               static_cast<double>(v.z));
 }
 
+void line_append_float(JsonLine* line, float v) noexcept { line_append(line, "%.9g", static_cast<double>(v)); }
+
 }  // namespace rbd_flight

@@ -20,8 +20,10 @@ void line_clear(JsonLine* line) noexcept;
 // Appends printf-formatted text.
 void line_append(JsonLine* line, const char* format, ...) noexcept __attribute__((format(printf, 2, 3)));
 
-// [w, x, y, z] and [x, y, z], each number as %.9g (a float's exact round trip).
+// [w, x, y, z], [x, y, z] and one number, each number as %.9g (a float's
+// exact round trip).
 void line_append_quat(JsonLine* line, const rbd::Quat& q) noexcept;
 void line_append_vec3(JsonLine* line, const rbd::Vec3& v) noexcept;
+void line_append_float(JsonLine* line, float v) noexcept;
 
 }  // namespace rbd_flight

@@ -1,18 +1,26 @@
-// rbd-linux-flight: a fixed-rate attitude loop on embedded Linux, with
-// dead reckoning through camera faults.
+// rbd-linux-flight: a fixed-rate attitude loop on embedded Linux that keeps
+// publishing through camera faults.
 //
 //   rbd-linux-flight MODEL FRAME_DIR [--rate HZ] [--predict N] [--no-wait]
 //                    [--max-missing K] [--ticks N] [--loop-recording] [--summary]
+//                    [--estimator filter|two-frame]
 //
 // Tick i (default 10 Hz, absolute-time sleeps on CLOCK_MONOTONIC) takes
-// camera frame i. From two consecutive good frames it estimates attitude,
-// body rate and momentum with the flight predictor, predicts the next N
-// attitudes (default 10) and publishes one JSON line on stdout. A bad frame
-// (missing, wrong size, unreadable, late) is bridged by dead reckoning: the
-// last state propagated by the model's dynamics, one frame period per tick,
-// until two consecutive good frames give an estimate again. All memory is
-// static: the model file, the arena, the frames, the histogram and the
-// output line. README.md describes the lines and the rules.
+// camera frame i and publishes one JSON line on stdout: attitude, body rate,
+// momentum and the next N predicted attitudes (default 10), by one of two
+// estimators:
+//   - filter (the default): the runtime's attitude tracker (a multiplicative
+//     EKF, acquired by a batch fit of the first frames). Each good frame is
+//     encoded and fused (or gated out); a bad frame (missing, wrong size,
+//     unreadable, late, or refused by the encoder) propagates the filter
+//     alone. Before the body is acquired a line says so.
+//   - two-frame: the state from two consecutive good frames
+//     (Predictor::estimate_state); a bad frame is bridged by dead reckoning,
+//     the last state propagated by the model's dynamics, one frame period per
+//     tick, until two consecutive good frames give an estimate again.
+// All memory is static: the model file, the arena, the tracker, the frames,
+// the histogram and the output line. README.md describes the lines and the
+// rules.
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -25,6 +33,7 @@
 #include "json_line.h"
 #include "latency_histogram.h"
 #include "process_memory.h"
+#include "rbd/attitude_tracker.h"
 #include "rbd/dynamics.h"
 #include "rbd/model.h"
 #include "rbd/predictor.h"
@@ -46,18 +55,27 @@ char g_line_text[16384];
 char g_stdout_buffer[16384];
 rbd::Model g_model;
 rbd::Predictor g_predictor;
+rbd::TrackerConfig g_tracker_config;  // g_predictor.tracker_config(): the model's noise
+rbd::AttitudeTracker g_tracker;       // about 1.4 KB, static like every other buffer
 rbd_flight::LatencyHistogram g_latency;
 
 const char kUsage[] =
     "usage: rbd-linux-flight MODEL FRAME_DIR [--rate HZ] [--predict N] [--no-wait]\n"
     "                        [--max-missing K] [--ticks N] [--loop-recording] [--summary]\n"
+    "                        [--estimator filter|two-frame]\n"
     "  FRAME_DIR holds frame_00000.rgb, frame_00001.rgb, ... (raw H x W x 3 bytes); an optional\n"
     "  frame_NNNNN.delay_us holds the microseconds the camera takes to deliver that frame\n"
-    "  tick i takes frame i. From two consecutive good frames it publishes one JSON line:\n"
-    "  attitude, rate, momentum and the next N predicted attitudes. A bad frame (missing,\n"
-    "  wrong_size, unreadable, late) gives a line with \"mode\": \"dead_reckoning\" and its\n"
-    "  \"fault\": the last state propagated by the model's dynamics, until two consecutive good\n"
-    "  frames re-acquire (the first of them: \"fault\": \"reacquiring\")\n"
+    "  tick i takes frame i and publishes one JSON line: attitude, rate, momentum and the next\n"
+    "  N predicted attitudes, or why there is no state yet\n"
+    "  --estimator filter     (default) the attitude filter: each good frame is fused or gated\n"
+    "                         out (\"measurement\"), a bad frame (missing, wrong_size, unreadable,\n"
+    "                         late, or refused by the encoder: \"fault\") propagates it alone;\n"
+    "                         \"mode\": \"acquiring\" (no state) until the batch fit of the first\n"
+    "                         consecutive good frames acquires the body, then \"tracking\"\n"
+    "  --estimator two-frame  the state from two consecutive good frames; a bad frame gives\n"
+    "                         \"mode\": \"dead_reckoning\" and its \"fault\": the last state\n"
+    "                         propagated by the model's dynamics, until two consecutive good\n"
+    "                         frames re-acquire (the first of them: \"fault\": \"reacquiring\")\n"
     "  --rate HZ          ticks per second, (0, 1000] (default 10); a frame not delivered\n"
     "                     within its tick's period is late\n"
     "  --predict N        predicted attitudes per line, [1, 100] (default 10)\n"
@@ -68,7 +86,9 @@ const char kUsage[] =
     "  --ticks N          stop after N ticks (ticks 0 to N-1), N >= 1\n"
     "  --loop-recording   after the last frame continue with frame 0 (with --ticks: soak runs)\n"
     "  --summary          at the end, one JSON line on stderr: ticks, faults, overruns, tick\n"
-    "                     latency (max, p99) and resident memory\n";
+    "                     latency (max, p99), resident memory and, with the filter, its counts\n";
+
+enum class Estimator : std::uint8_t { kFilter, kTwoFrame };
 
 struct Options {
   const char* model_path = nullptr;
@@ -80,6 +100,7 @@ struct Options {
   std::uint64_t max_ticks = 0;  // 0: until the recording ends
   bool loop_recording = false;
   bool summary = false;
+  Estimator estimator = Estimator::kFilter;
 };
 
 // What the loop remembers from one tick to the next.
@@ -96,6 +117,15 @@ struct Track {
 constexpr int kReacquiring = rbd_flight::kFrameStatusCount;
 constexpr int kFaultKinds = rbd_flight::kFrameStatusCount + 1;
 
+// The filter's outcomes over the run (the tracker's own counts restart with it).
+struct FilterCounts {
+  std::uint64_t acquisitions = 0;  // batch fits that (re)started the filter
+  std::uint64_t accepted = 0;      // measurements fused
+  std::uint64_t gated = 0;         // measurements gated out
+  std::uint64_t refused = 0;       // good frames that filter_update refused (the encoder's status)
+  std::uint64_t restarts = 0;      // the filter could not be propagated: the tracker started again
+};
+
 struct Counters {
   std::uint64_t ticks = 0;
   std::uint64_t lines = 0;
@@ -105,6 +135,7 @@ struct Counters {
   std::uint64_t runtime_errors = 0;  // lines whose status is not ok
   std::uint64_t overruns = 0;
   std::uint64_t faults[kFaultKinds] = {};
+  FilterCounts filter;
   rbd_flight::ResidentMemory memory_after_first_tick{-1, -1, -1};
 };
 
@@ -152,10 +183,25 @@ Parsed bad_value(const char* what, const char* value) {
   return Parsed::kBadValue;
 }
 
+bool parse_estimator(const char* text, Estimator* estimator) {
+  if (std::strcmp(text, "filter") == 0) {
+    *estimator = Estimator::kFilter;
+  } else if (std::strcmp(text, "two-frame") == 0) {
+    *estimator = Estimator::kTwoFrame;
+  } else {
+    return false;
+  }
+  return true;
+}
+
 // A flag with a value (a message for a bad value).
 Parsed parse_valued(const char* flag, const char* value, Options* o) {
   std::uint64_t n = 0;
-  if (std::strcmp(flag, "--rate") == 0) {
+  if (std::strcmp(flag, "--estimator") == 0) {
+    if (!parse_estimator(value, &o->estimator)) {
+      return bad_value("--estimator must be filter or two-frame", value);
+    }
+  } else if (std::strcmp(flag, "--rate") == 0) {
     char* end = nullptr;
     o->rate_hz = std::strtod(value, &end);
     if (*end != '\0' || !(o->rate_hz > 0.0 && o->rate_hz <= 1000.0)) {
@@ -353,7 +399,132 @@ rbd::Status process_frame(FrameStatus frame, std::uint64_t tick, int slot, std::
   return st;
 }
 
-void print_summary(const Counters& c, std::int64_t period_ns, std::int64_t wall_ns) {
+// The filter estimator (--estimator filter).
+
+// The tracker with the model's configuration (the calibrated attitude noise
+// where the model file has one). 0 or the exit code.
+int start_tracker() {
+  g_tracker_config = g_predictor.tracker_config();
+  const rbd::Status st = g_predictor.filter_init(g_tracker_config, &g_tracker);
+  return st == rbd::Status::kOk ? 0 : fail("attitude tracker", rbd::status_name(st));
+}
+
+// What the tracker made of one tick's frame.
+struct FilterStep {
+  rbd::Status status;                // of the propagation through a bad frame; kOk otherwise
+  const char* fault;                 // why the frame was not measured; null where it was
+  bool tracked_before;               // the body was acquired before this frame
+  bool acquired_now;                 // a batch fit (re)started the filter at this frame
+  rbd::FilterInnovation innovation;  // of a measured frame
+};
+
+// A good frame is fused (filter_update); a bad one, or one the runtime
+// refuses (the encoder's status), only propagates the filter (filter_skip).
+// A propagation that fails loses the body: the tracker starts again.
+FilterStep filter_step(FrameStatus frame, int slot, Counters* counters) {
+  FilterStep step{rbd::Status::kOk, nullptr, g_tracker.acquired, false, rbd::FilterInnovation{}};
+  if (frame == FrameStatus::kOk) {
+    const std::uint32_t acquisitions = g_tracker.acquisitions;
+    const rbd::Status st =
+        g_predictor.filter_update(g_frames[slot], frame_bytes(), g_tracker_config, &g_tracker, &step.innovation);
+    if (st == rbd::Status::kOk) {
+      step.acquired_now = g_tracker.acquisitions != acquisitions;
+      return step;
+    }
+    step.fault = rbd::status_name(st);
+    ++counters->filter.refused;
+  } else {
+    step.fault = rbd_flight::frame_status_name(frame);
+    ++counters->faults[static_cast<int>(frame)];
+  }
+  step.status = g_predictor.filter_skip(g_tracker_config, &g_tracker);
+  if (step.status != rbd::Status::kOk) {
+    static_cast<void>(g_predictor.filter_init(g_tracker_config, &g_tracker));  // the config passed at the start
+    ++counters->filter.restarts;
+  }
+  return step;
+}
+
+// The frame was tested against the filter's prediction (its innovation is
+// the filter's): measured while the body was tracked.
+bool innovation_tested(const FilterStep& step) { return step.fault == nullptr && step.tracked_before; }
+
+void count_filter_step(const FilterStep& step, FilterCounts* counts) {
+  counts->acquisitions += step.acquired_now ? 1u : 0u;
+  if (innovation_tested(step)) {
+    ++(step.innovation.accepted ? counts->accepted : counts->gated);
+  }
+}
+
+// "none" (not measured: `fault` says why), "fit" (kept for the acquisition
+// fit), "acquired" (the fit (re)started the filter at this frame),
+// "accepted" or "gated" (fused, or gated out).
+const char* measurement_name(const FilterStep& step) {
+  if (step.fault != nullptr) {
+    return "none";
+  }
+  if (step.acquired_now) {
+    return "acquired";
+  }
+  if (!step.tracked_before) {
+    return "fit";
+  }
+  return step.innovation.accepted ? "accepted" : "gated";
+}
+
+// ", "measurement": .., "fault" or "mahalanobis2": .., "acquisitions": .., "gated": .." of a filter line.
+void append_measurement(rbd_flight::JsonLine* line, const FilterStep& step, const FilterCounts& counts) {
+  line_append(line, ", \"measurement\": \"%s\"", measurement_name(step));
+  if (step.fault != nullptr) {
+    line_append(line, ", \"fault\": \"%s\"", step.fault);
+  } else if (innovation_tested(step)) {
+    line_append(line, ", \"mahalanobis2\": ");
+    rbd_flight::line_append_float(line, step.innovation.mahalanobis2);
+  }
+  line_append(line, ", \"acquisitions\": %llu, \"gated\": %llu", static_cast<unsigned long long>(counts.acquisitions),
+              static_cast<unsigned long long>(counts.gated));
+}
+
+// ", "att_var": [..]": the diagonal of the filter's attitude-error covariance (rad^2, body axes).
+void append_attitude_variance(rbd_flight::JsonLine* line) {
+  line_append(line, ", \"att_var\": ");
+  line_append_vec3(line, rbd::Vec3{g_tracker.filter.P[0][0], g_tracker.filter.P[1][1], g_tracker.filter.P[2][2]});
+}
+
+// One tick of the filter: its step on the frame, then a line. Acquiring:
+// the measurement and how many frames the fit holds, no state. Tracking:
+// the filter's state at this frame and its rollout (without the numbers on
+// a runtime error).
+rbd::Status filter_tick(FrameStatus frame, std::uint64_t tick, int slot, std::uint32_t predict, Counters* counters,
+                        rbd_flight::JsonLine* line) {
+  const FilterStep step = filter_step(frame, slot, counters);
+  count_filter_step(step, &counters->filter);
+  rbd::EstimatedState s{};
+  const rbd::Status state_st = g_predictor.filter_state(g_tracker, &s);
+  const bool tracking = state_st != rbd::Status::kNotInitialised;
+  rbd::Status st = step.status == rbd::Status::kOk && tracking ? state_st : step.status;
+  if (st == rbd::Status::kOk && tracking) {
+    st = g_predictor.filter_predict(g_tracker, predict, g_future, kMaxPredict);
+  }
+  begin_line(line, tick, st);
+  line_append(line, ", \"mode\": \"%s\"", tracking ? "tracking" : "acquiring");
+  append_measurement(line, step, counters->filter);
+  if (!tracking) {
+    line_append(line, ", \"fit_frames\": %u}\n", g_tracker.history_count);
+    ++counters->without_state;
+    return st;
+  }
+  line_append(line, ", \"since_update\": %u", g_tracker.filter.steps_since_update);
+  if (st == rbd::Status::kOk) {
+    append_attitude_variance(line);
+    append_state(line, s.inertial_q_body, s.omega_body, s.pi_body, predict);
+  }
+  line_append(line, "}\n");
+  ++(step.fault == nullptr ? counters->estimates : counters->dead_reckoned);
+  return st;
+}
+
+void print_summary(const Counters& c, bool filter, std::int64_t period_ns, std::int64_t wall_ns) {
   const rbd_flight::ResidentMemory last = rbd_flight::read_resident_memory();
   std::fprintf(stderr,
                "{\"summary\": {\"ticks\": %llu, \"lines\": %llu, \"estimates\": %llu, \"dead_reckoned\": %llu, "
@@ -361,7 +532,7 @@ void print_summary(const Counters& c, std::int64_t period_ns, std::int64_t wall_
                "\"unreadable\": %llu, \"late\": %llu, \"reacquiring\": %llu}, \"overruns\": %llu, \"period_ns\": %lld, "
                "\"tick_latency_ns\": {\"max\": %lld, \"p99\": %lld}, \"wall_ns\": %lld, "
                "\"rss_kib\": {\"first\": %lld, \"last\": %lld, \"hwm\": %lld}, "
-               "\"anon_kib\": {\"first\": %lld, \"last\": %lld}}}\n",
+               "\"anon_kib\": {\"first\": %lld, \"last\": %lld}",
                static_cast<unsigned long long>(c.ticks), static_cast<unsigned long long>(c.lines),
                static_cast<unsigned long long>(c.estimates), static_cast<unsigned long long>(c.dead_reckoned),
                static_cast<unsigned long long>(c.without_state), static_cast<unsigned long long>(c.runtime_errors),
@@ -375,6 +546,16 @@ void print_summary(const Counters& c, std::int64_t period_ns, std::int64_t wall_
                static_cast<long long>(wall_ns), static_cast<long long>(c.memory_after_first_tick.rss_kib),
                static_cast<long long>(last.rss_kib), static_cast<long long>(last.hwm_kib),
                static_cast<long long>(c.memory_after_first_tick.anon_kib), static_cast<long long>(last.anon_kib));
+  if (filter) {
+    const FilterCounts& f = c.filter;
+    std::fprintf(stderr,
+                 ", \"filter\": {\"acquisitions\": %llu, \"accepted\": %llu, \"gated\": %llu, \"refused\": %llu, "
+                 "\"restarts\": %llu}",
+                 static_cast<unsigned long long>(f.acquisitions), static_cast<unsigned long long>(f.accepted),
+                 static_cast<unsigned long long>(f.gated), static_cast<unsigned long long>(f.refused),
+                 static_cast<unsigned long long>(f.restarts));
+  }
+  std::fputs("}}\n", stderr);
 }
 
 // Touches kStackPrefaultBytes of stack below the caller's frame.
@@ -386,12 +567,29 @@ __attribute__((noinline)) void prefault_stack() {
   }
 }
 
+// The filter's work on blank frames: the acquisition fit, a filter step, a
+// skip and a rollout; then the tracker starts again.
+void rehearse_filter(std::uint32_t predict) {
+  for (std::uint32_t i = 0; i <= g_tracker_config.acquire_frames; ++i) {
+    rbd::FilterInnovation innovation{};
+    static_cast<void>(g_predictor.filter_update(g_frames[0], frame_bytes(), g_tracker_config, &g_tracker, &innovation));
+  }
+  static_cast<void>(g_predictor.filter_skip(g_tracker_config, &g_tracker));
+  rbd::EstimatedState s{};
+  static_cast<void>(g_predictor.filter_state(g_tracker, &s));
+  static_cast<void>(g_predictor.filter_predict(g_tracker, predict, g_future, kMaxPredict));
+  rbd_flight::JsonLine line{g_line_text, sizeof g_line_text, 0, false};
+  rbd_flight::line_append_float(&line, s.pi_body.x);
+  static_cast<void>(g_predictor.filter_init(g_tracker_config, &g_tracker));  // as start_tracker() left it
+}
+
 // Makes the memory of the loop resident before tick 0, so that it stays the
 // same from the first tick on: every static buffer and some stack are
 // touched, and a tick's work is rehearsed on blank frames (an estimate, a
-// rollout and a line formatted but not written) for the code and the C
-// library's data it touches. The rehearsal changes nothing the loop reads.
-void prefault_memory(std::uint32_t predict) {
+// rollout and a line formatted but not written; with the filter, its steps
+// too) for the code and the C library's data it touches. The rehearsal
+// changes nothing the loop reads.
+void prefault_memory(std::uint32_t predict, Estimator estimator) {
   prefault_stack();
   std::memset(g_frames, 0, sizeof g_frames);
   std::memset(g_line_text, 0, sizeof g_line_text);
@@ -405,6 +603,9 @@ void prefault_memory(std::uint32_t predict) {
   rbd_flight::JsonLine line{g_line_text, sizeof g_line_text, 0, false};
   begin_line(&line, 0, rbd::Status::kOk);
   append_state(&line, s.inertial_q_body, s.omega_body, s.pi_body, predict);
+  if (estimator == Estimator::kFilter) {
+    rehearse_filter(predict);
+  }
 }
 
 // The loop between ticks.
@@ -420,6 +621,16 @@ struct Loop {
 };
 
 enum class TickEnd { kNext, kEndOfRecording, kLineOverflow };
+
+// The tick's line by the chosen estimator.
+rbd::Status run_estimator(FrameStatus frame, std::uint64_t tick, int slot, Loop* loop, Counters* counters) {
+  const std::uint32_t predict = loop->options->predict;
+  if (loop->options->estimator == Estimator::kTwoFrame) {
+    return process_frame(frame, tick, slot, predict, &loop->track, counters, &loop->line);
+  }
+  loop->track.any_good_frame = loop->track.any_good_frame || frame == FrameStatus::kOk;
+  return filter_tick(frame, tick, slot, predict, counters, &loop->line);
+}
 
 // Tick `tick`: released at t0 + tick period, its deadline the next release.
 // Its latency runs from its release to its line written (the frame's
@@ -438,7 +649,7 @@ TickEnd run_tick(Loop* loop, std::uint64_t tick) {
   const std::int64_t work_start = rbd_flight::monotonic_ns();
   Counters* counters = &loop->counters;
   line_clear(&loop->line);
-  const rbd::Status st = process_frame(frame, tick, slot, loop->options->predict, &loop->track, counters, &loop->line);
+  const rbd::Status st = run_estimator(frame, tick, slot, loop, counters);
   if (loop->line.overflowed) {
     return TickEnd::kLineOverflow;
   }
@@ -472,7 +683,8 @@ int run_loop(const Options& o, rbd_flight::Camera* camera) {
   }
   std::fflush(stdout);
   if (o.summary) {
-    print_summary(loop.counters, loop.period_ns, rbd_flight::monotonic_ns() - wall_start);
+    print_summary(loop.counters, o.estimator == Estimator::kFilter, loop.period_ns,
+                  rbd_flight::monotonic_ns() - wall_start);
   }
   if (std::ferror(stdout)) {
     return fail("cannot write the output", "");
@@ -505,6 +717,12 @@ int main(int argc, char** argv) {
   if (!rbd_flight::camera_open(&camera, config)) {
     return fail("cannot open the frame directory", options.frame_dir);
   }
-  prefault_memory(options.predict);
+  if (options.estimator == Estimator::kFilter) {
+    const int started = start_tracker();
+    if (started != 0) {
+      return started;
+    }
+  }
+  prefault_memory(options.predict, options.estimator);
   return run_loop(options, &camera);
 }

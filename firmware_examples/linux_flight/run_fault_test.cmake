@@ -1,11 +1,11 @@
 # The flight loop under injected faults (CTest linux_flight_faults).
 #
 # Builds a recording from the golden prism frames A and B with every kind of
-# bad frame, runs the loop on it (--no-wait, simulated clock, 1 Hz) and
-# checks every line against the rules of README.md. Nothing here depends on
-# the model's numbers: the estimates are compared with the loop's own output
-# on a clean recording, and dead-reckoned attitudes with the predictions of
-# the last estimate.
+# bad frame, runs the loop on it with the two-frame estimator (--no-wait,
+# simulated clock, 1 Hz) and checks every line against the rules of
+# README.md. Nothing here depends on the model's numbers: the estimates are
+# compared with the loop's own output on a clean recording, and dead-reckoned
+# attitudes with the predictions of the last estimate.
 #
 #   cmake -DEMULATOR=... -DPROGRAM=rbd-linux-flight -DMODEL=... -DFRAMES=dir
 #         -DOUT=prefix -P run_fault_test.cmake
@@ -55,7 +55,7 @@ endfunction()
 # of the pair (A, B) at tick 1 and of (B, A) at tick 2.
 set(clean_dir ${OUT}.clean)
 flight_make_recording(${clean_dir} ${frame_a} ${frame_b} A B A)
-flight_run(${OUT}.clean.jsonl err ${clean_dir} --predict ${predict} --no-wait --rate 1)
+flight_run(${OUT}.clean.jsonl err ${clean_dir} --estimator two-frame --predict ${predict} --no-wait --rate 1)
 file(STRINGS ${OUT}.clean.jsonl clean_lines)
 list(LENGTH clean_lines n)
 if(NOT n EQUAL 2)
@@ -72,7 +72,7 @@ endif()
 # The faulty recording.
 set(dir ${OUT}.frames)
 flight_make_recording(${dir} ${frame_a} ${frame_b} ${recording})
-flight_run(${OUT} err ${dir} --predict ${predict} --no-wait --rate 1 --summary)
+flight_run(${OUT} err ${dir} --estimator two-frame --predict ${predict} --no-wait --rate 1 --summary)
 file(STRINGS ${OUT} lines)
 
 # What each tick must publish, from the rules: an estimate from two
@@ -223,7 +223,7 @@ endif()
 # The end of the recording: --max-missing K ends it at K consecutive missing
 # frames; --ticks N after N ticks.
 function(check_last_tick expected_last)
-  flight_run(${OUT}.end ignored ${dir} --predict 1 --no-wait --rate 1 ${ARGN})
+  flight_run(${OUT}.end ignored ${dir} --estimator two-frame --predict 1 --no-wait --rate 1 ${ARGN})
   file(STRINGS ${OUT}.end end_lines)
   list(GET end_lines -1 end_line)
   flight_field(t "${end_line}" tick)
@@ -238,7 +238,7 @@ check_last_tick(9 --ticks 10)
 # --max-missing 1 ends the recording at frame 1, before any good frame: an
 # error, after tick 0's line.
 separate_arguments(emulator UNIX_COMMAND "${EMULATOR}")
-execute_process(COMMAND ${emulator} ${PROGRAM} ${MODEL} ${dir} --no-wait --max-missing 1
+execute_process(COMMAND ${emulator} ${PROGRAM} ${MODEL} ${dir} --estimator two-frame --no-wait --max-missing 1
   OUTPUT_VARIABLE out ERROR_VARIABLE err RESULT_VARIABLE rc)
 if(NOT rc EQUAL 1 OR NOT err MATCHES "no frame could be read" OR
    NOT out STREQUAL "{\"tick\": 0, \"status\": \"ok\", \"mode\": \"no_state\", \"fault\": \"wrong_size\"}\n")

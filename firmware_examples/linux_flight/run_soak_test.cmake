@@ -1,8 +1,9 @@
 # The flight loop's soak test (CTest linux_flight_soak_short, label unit, and
 # linux_flight_soak, labels soak and long).
 #
-# A 20-frame recording with one fault of each kind runs TICKS ticks with
-# --loop-recording --no-wait (simulated clock, 1 Hz) and --summary. Checks:
+# A 20-frame recording with one fault of each kind runs TICKS ticks of the
+# two-frame estimator with --loop-recording --no-wait (simulated clock,
+# 1 Hz) and --summary. Checks:
 #   - the whole output, byte for byte, is that of a plain replay of the
 #     recording (no looping) followed, period after period, by the same
 #     lines with their tick numbers moved on;
@@ -34,7 +35,7 @@ set(dir ${OUT}.frames)
 flight_make_recording(${dir} ${FRAMES}/prism_frame0.rgb ${FRAMES}/prism_frame1.rgb ${recording})
 
 # The replay: ticks 1 to 19 (tick 0 has one frame and no state: no line).
-flight_run(${OUT}.replay.jsonl ignored ${dir} --predict 1 --no-wait --rate 1)
+flight_run(${OUT}.replay.jsonl ignored ${dir} --estimator two-frame --predict 1 --no-wait --rate 1)
 file(READ ${OUT}.replay.jsonl replay)
 file(STRINGS ${OUT}.replay.jsonl replay_lines)
 list(LENGTH replay_lines n)
@@ -57,7 +58,7 @@ foreach(line IN LISTS wrap_line replay_lines)
 endforeach()
 
 # The looped run.
-flight_run(${OUT} err ${dir} --predict 1 --no-wait --rate 1 --loop-recording --ticks ${TICKS} --summary)
+flight_run(${OUT} err ${dir} --estimator two-frame --predict 1 --no-wait --rate 1 --loop-recording --ticks ${TICKS} --summary)
 flight_summary("${err}" summary)
 
 # Byte for byte, one pass of the recording (20 lines) at a time.
