@@ -56,7 +56,7 @@ char g_stdout_buffer[16384];
 rbd::Model g_model;
 rbd::Predictor g_predictor;
 rbd::TrackerConfig g_tracker_config;  // g_predictor.tracker_config(): the model's noise
-rbd::AttitudeTracker g_tracker;       // about 1.4 KB, static like every other buffer
+rbd::AttitudeTracker g_tracker;       // about 1.5 KB, static like every other buffer
 rbd_flight::LatencyHistogram g_latency;
 
 const char kUsage[] =

@@ -35,11 +35,17 @@ struct Linearisation {
 
 struct Problem {
   const Mat3* R_obs;
+  const std::uint32_t* frame;  // the observations' frame numbers; null: consecutive
   std::uint32_t n;
   const Inertia* inertia;
   IntegratorConfig config;
   Quat q_first;
 };
+
+// Frames from observation 0 to observation i.
+std::uint32_t frames_to(const Problem& pb, std::uint32_t i) noexcept {
+  return pb.frame == nullptr ? i : pb.frame[i] - pb.frame[0];
+}
 
 // The initial state of the trajectory of parameters th: q_first turned by the
 // body rotation (1, delta / 2) normalised, Pi = J (w / dt).
@@ -118,7 +124,8 @@ Status linearise(const Problem& pb, const Params& th, Linearisation* out) noexce
   Linearisation L{};
   L.first = s[0];
   for (std::uint32_t i = 0; i < pb.n; ++i) {
-    if (i > 0) {
+    const std::uint32_t steps = i > 0 ? frames_to(pb, i) - frames_to(pb, i - 1u) : 0u;
+    for (std::uint32_t k = 0; k < steps; ++k) {
       for (int j = 0; j <= kParams; ++j) {
         const Status st = advance(pb, &s[j]);
         if (!ok(st)) {
@@ -233,9 +240,14 @@ Status carried_back_start(Problem* pb, std::uint32_t j, Params* theta) noexcept 
   if (!ok(st)) {
     return st;
   }
-  const Vec3 omega{w.x / pb->config.dt, w.y / pb->config.dt, w.z / pb->config.dt};
+  Vec3 omega{w.x / pb->config.dt, w.y / pb->config.dt, w.z / pb->config.dt};
+  const std::uint32_t gap = frames_to(*pb, a + 1u) - frames_to(*pb, a);
+  if (gap > 1u) {
+    omega = scale(omega, 1.0f / static_cast<float>(gap));
+  }
   s.pi_body = scale(body_momentum_from_angular_velocity(omega, pb->inertia->J), -1.0f);
-  for (std::uint32_t i = 0; i < a; ++i) {
+  const std::uint32_t back = frames_to(*pb, a);
+  for (std::uint32_t i = 0; i < back; ++i) {
     st = advance(*pb, &s);
     if (!ok(st)) {
       return st;
@@ -247,12 +259,23 @@ Status carried_back_start(Problem* pb, std::uint32_t j, Params* theta) noexcept 
   return Status::kOk;
 }
 
-}  // namespace
+// Frame numbers strictly increasing, spanning at most kMaxFitFrames frames.
+bool frames_ok(const std::uint32_t* frame, std::uint32_t n) noexcept {
+  if (frame == nullptr) {
+    return true;
+  }
+  for (std::uint32_t i = 1; i < n; ++i) {
+    if (frame[i] <= frame[i - 1u]) {
+      return false;
+    }
+  }
+  return frame[n - 1u] - frame[0] < kMaxFitFrames;
+}
 
-Status fit_state(const Mat3* inertial_R_body, std::uint32_t n_frames, const Inertia& inertia,
-                 const IntegratorConfig& config, StateFit* fit) noexcept {
-  if (inertial_R_body == nullptr || fit == nullptr || n_frames < 3u || n_frames > kMaxFitFrames ||
-      config.substeps == 0u || config.substeps > kMaxSubsteps) {
+Status fit_frames(const Mat3* inertial_R_body, const std::uint32_t* frame, std::uint32_t n_frames,
+                  const Inertia& inertia, const IntegratorConfig& config, StateFit* out) noexcept {
+  if (inertial_R_body == nullptr || out == nullptr || n_frames < 3u || n_frames > kMaxFitFrames ||
+      config.substeps == 0u || config.substeps > kMaxSubsteps || !frames_ok(frame, n_frames)) {
     return Status::kInvalidArgument;
   }
   if (!detmath::is_finite(config.dt) || !(config.dt > 0.0f)) {
@@ -263,7 +286,7 @@ Status fit_state(const Mat3* inertial_R_body, std::uint32_t n_frames, const Iner
       return Status::kNotFinite;
     }
   }
-  Problem pb{inertial_R_body, n_frames, &inertia, config, {}};
+  Problem pb{inertial_R_body, frame, n_frames, &inertia, config, {}};
   Status st = shepperd_quaternion(inertial_R_body[0], &pb.q_first);
   const std::uint32_t m = (n_frames - 1u) / 4u > 0u ? (n_frames - 1u) / 4u : 1u;
   Vec3 chord{};
@@ -273,7 +296,7 @@ Status fit_state(const Mat3* inertial_R_body, std::uint32_t n_frames, const Iner
   if (!ok(st)) {
     return st;
   }
-  const float per_frame = 1.0f / static_cast<float>(m);
+  const float per_frame = 1.0f / static_cast<float>(frames_to(pb, m));
   Params theta{{0.0f, 0.0f, 0.0f, chord.x * per_frame, chord.y * per_frame, chord.z * per_frame}};
   Linearisation L{};
   st = linearise(pb, theta, &L);
@@ -296,11 +319,26 @@ Status fit_state(const Mat3* inertial_R_body, std::uint32_t n_frames, const Iner
       L = L_j;
     }
   }
-  fit->first = L.first;
-  fit->last = L.last;
-  fit->cost = L.cost;
-  fit->initial_cost = initial_cost;
+  out->first = L.first;
+  out->last = L.last;
+  out->cost = L.cost;
+  out->initial_cost = initial_cost;
   return Status::kOk;
+}
+
+}  // namespace
+
+Status fit_state(const Mat3* inertial_R_body, std::uint32_t n_frames, const Inertia& inertia,
+                 const IntegratorConfig& config, StateFit* out) noexcept {
+  return fit_frames(inertial_R_body, nullptr, n_frames, inertia, config, out);
+}
+
+Status fit_state_frames(const Mat3* inertial_R_body, const std::uint32_t* frame, std::uint32_t n_frames,
+                        const Inertia& inertia, const IntegratorConfig& config, StateFit* out) noexcept {
+  if (frame == nullptr) {
+    return Status::kInvalidArgument;
+  }
+  return fit_frames(inertial_R_body, frame, n_frames, inertia, config, out);
 }
 
 }  // namespace rbd

@@ -51,7 +51,7 @@ inline constexpr std::uint64_t kSo3Hash = 0xb7eaa04a65965558ull;
 inline constexpr std::uint64_t kDetmathHash = 0xe94bc43a65972ff9ull;
 inline constexpr std::uint64_t kStateFitHash = 0x17002d9f5422dc85ull;
 inline constexpr std::uint64_t kAttitudeFilterHash = 0x969b62fb3a5b731dull;
-inline constexpr std::uint64_t kAttitudeTrackerHash = 0xe2c6fdf003c6a8ccull;
+inline constexpr std::uint64_t kAttitudeTrackerHash = 0x5498ef2b8d38bc73ull;
 
 inline constexpr std::uint32_t kRolloutSteps = 1000;
 
@@ -247,10 +247,10 @@ inline Outcome attitude_filter_hash(Workspace& ws) noexcept {
 }
 
 // The attitude tracker (rbd/attitude_tracker.h) over the same attitudes,
-// with its defaults: frames 0 .. 4 acquire it, frame 9 is missing, frames
-// 14 .. 17 are turned half a turn (gated out, then the fit of the frames kept
-// acquires the body again); hashes the estimate and the covariance after
-// every frame, and the counters.
+// with its defaults: frames 0 .. 4 acquire it, frame 9 is missing (a gap in
+// the history), frames 14 .. 17 are turned half a turn (gated out, then the
+// fit of the frames kept, through the gap, acquires the body again); hashes
+// the estimate and the covariance after every frame, and the counters.
 inline Outcome attitude_tracker_hash(Workspace& ws) noexcept {
   rbd::Status first = rbd::Status::kOk;
   seen_prism(ws, &first);
@@ -278,6 +278,8 @@ inline Outcome attitude_tracker_hash(Workspace& ws) noexcept {
   h.add(static_cast<float>(t.acquisitions));
   h.add(static_cast<float>(t.gated));
   h.add(static_cast<float>(t.history_count));
+  h.add(static_cast<float>(t.frame));
+  h.add(static_cast<float>(t.lost));
   return {h.value(), first};
 }
 

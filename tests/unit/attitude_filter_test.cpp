@@ -354,33 +354,43 @@ TEST(AttitudeTracker, ConfusedFacesAndAWrongStartDoNotKeepItOffTheBody) {
   EXPECT_LT(attitude_error_deg(w.filter.estimate, truth[n - 1]), 3.0);
 }
 
-TEST(AttitudeTracker, AMissingFramePropagatesAndRestartsTheHistory) {
+// A missing frame is a gap in the history, not its end: before
+// acquisition, five measured frames with a gap among them acquire the body,
+// at the fit of those frames through the gap; after it, a miss is the
+// rollout's step.
+TEST(AttitudeTracker, AMissingFramePropagatesAndKeepsTheHistory) {
   const Scene scene;
-  const auto truth = scene.states(20);
+  const auto truth = scene.states(40);
   const rbd::TrackerConfig config = tracker_config();
   rbd::AttitudeTracker t{};
   ASSERT_EQ(rbd::tracker_init(config, &t), rbd::Status::kOk);
-  // Before acquisition a miss starts the count again.
-  for (std::uint32_t i = 0; i < 3; ++i) {
-    ASSERT_EQ(rbd::tracker_measure(measured(truth[i], i), scene.inertia, scene.config, config, &t, nullptr),
-              rbd::Status::kOk);
-  }
-  ASSERT_EQ(rbd::tracker_miss(scene.inertia, scene.config, config, &t), rbd::Status::kOk);
-  EXPECT_EQ(t.history_count, 0u);
-  for (std::uint32_t i = 4; i < 9; ++i) {
-    ASSERT_EQ(rbd::tracker_measure(measured(truth[i], i), scene.inertia, scene.config, config, &t, nullptr),
-              rbd::Status::kOk);
+  std::vector<rbd::Mat3> kept;
+  const std::vector<std::uint32_t> kept_frames = {0, 1, 2, 4, 5};
+  for (std::uint32_t i = 0; i < 6; ++i) {
+    if (i == 3) {
+      ASSERT_EQ(rbd::tracker_miss(scene.inertia, scene.config, config, &t), rbd::Status::kOk);
+      EXPECT_EQ(t.history_count, 3u);
+      EXPECT_FALSE(t.acquired);
+      continue;
+    }
+    kept.push_back(measured(truth[i], i));
+    ASSERT_EQ(rbd::tracker_measure(kept.back(), scene.inertia, scene.config, config, &t, nullptr), rbd::Status::kOk);
   }
   ASSERT_TRUE(t.acquired);
-  // After it, a miss is the rollout's step.
+  rbd::StateFit fit{};
+  ASSERT_EQ(rbd::fit_state_frames(kept.data(), kept_frames.data(), 5, scene.inertia, scene.config, &fit),
+            rbd::Status::kOk);
+  EXPECT_EQ(std::memcmp(&t.filter.estimate, &fit.last, sizeof fit.last), 0);
+  EXPECT_EQ(t.frame, 6u);
+  // After it, a miss is the rollout's step, and the history keeps its frames.
   const rbd::AttitudeTracker before = t;
   rbd::RigidBodyState next{};
   ASSERT_EQ(rbd::rollout(before.filter.estimate, scene.inertia, scene.config, 1, &next, 1), rbd::Status::kOk);
   ASSERT_EQ(rbd::tracker_miss(scene.inertia, scene.config, config, &t), rbd::Status::kOk);
   EXPECT_EQ(std::memcmp(&t.filter.estimate, &next, sizeof next), 0);
-  EXPECT_EQ(t.history_count, 0u);
+  EXPECT_EQ(t.history_count, before.history_count);
   EXPECT_EQ(t.filter.steps_since_update, before.filter.steps_since_update + 1u);
-  for (std::uint32_t i = 10; i < 20; ++i) {
+  for (std::uint32_t i = 7; i < 40; ++i) {
     if (i % 3 == 0) {
       ASSERT_EQ(rbd::tracker_miss(scene.inertia, scene.config, config, &t), rbd::Status::kOk);
     } else {
@@ -388,7 +398,64 @@ TEST(AttitudeTracker, AMissingFramePropagatesAndRestartsTheHistory) {
                 rbd::Status::kOk);
     }
   }
+  EXPECT_LT(attitude_error_deg(t.filter.estimate, truth[39]), 3.0);
+  EXPECT_EQ(t.acquisitions, 1u);
+  // The history spans at most kTrackerSpan frames, its numbers counted from its oldest.
+  EXPECT_LE(t.frame - t.history_frame[0], rbd::kTrackerSpan);
+  EXPECT_EQ(t.history_frame[0], 0u);
+  EXPECT_EQ(t.history_frame[t.history_count - 1], t.frame - 2u);  // frame 38; 39 was missing
+}
+
+// A long stretch of missing frames: the history empties once every frame
+// kept is beyond the span, and the tracker still runs.
+TEST(AttitudeTracker, TheHistoryForgetsFramesBeyondItsSpan) {
+  const Scene scene;
+  const auto truth = scene.states(8);
+  const rbd::TrackerConfig config = tracker_config();
+  rbd::AttitudeTracker t{};
+  ASSERT_EQ(rbd::tracker_init(config, &t), rbd::Status::kOk);
+  for (std::uint32_t i = 0; i < 3; ++i) {
+    ASSERT_EQ(rbd::tracker_measure(measured(truth[i], i), scene.inertia, scene.config, config, &t, nullptr),
+              rbd::Status::kOk);
+  }
+  for (std::uint32_t i = 0; i < rbd::kTrackerSpan; ++i) {
+    ASSERT_EQ(rbd::tracker_miss(scene.inertia, scene.config, config, &t), rbd::Status::kOk);
+    EXPECT_LE(t.frame - (t.history_count > 0 ? t.history_frame[0] : t.frame), rbd::kTrackerSpan);
+  }
+  EXPECT_EQ(t.history_count, 0u);
+  EXPECT_EQ(t.frame, 0u);  // rebased: nothing older is kept
+  EXPECT_FALSE(t.acquired);
+}
+
+// A filter that cannot be propagated (its rate beyond RK4's step) loses the
+// body instead of stopping the tracker: it is acquired again from the history.
+TEST(AttitudeTracker, AFilterThatCannotBePropagatedLosesTheBody) {
+  const Scene scene;
+  const auto truth = scene.states(20);
+  const rbd::TrackerConfig config = tracker_config();
+  rbd::AttitudeTracker t{};
+  ASSERT_EQ(rbd::tracker_init(config, &t), rbd::Status::kOk);
+  for (std::uint32_t i = 0; i < 6; ++i) {
+    ASSERT_EQ(rbd::tracker_measure(measured(truth[i], i), scene.inertia, scene.config, config, &t, nullptr),
+              rbd::Status::kOk);
+  }
+  ASSERT_TRUE(t.acquired);
+  t.filter.estimate.pi_body = rbd::scale(t.filter.estimate.pi_body, 1e4f);  // a flipped encoding's rate, say
+  ASSERT_EQ(rbd::tracker_miss(scene.inertia, scene.config, config, &t), rbd::Status::kOk);
+  EXPECT_FALSE(t.acquired);
+  EXPECT_EQ(t.lost, 1u);
+  for (std::uint32_t i = 7; i < 20; ++i) {
+    ASSERT_EQ(rbd::tracker_measure(measured(truth[i], i), scene.inertia, scene.config, config, &t, nullptr),
+              rbd::Status::kOk);
+  }
+  ASSERT_TRUE(t.acquired);
+  EXPECT_EQ(t.acquisitions, 2u);
   EXPECT_LT(attitude_error_deg(t.filter.estimate, truth[19]), 3.0);
+  // The same through tracker_measure.
+  t.filter.estimate.pi_body = rbd::scale(t.filter.estimate.pi_body, 1e4f);
+  ASSERT_EQ(rbd::tracker_measure(measured(truth[19], 19), scene.inertia, scene.config, config, &t, nullptr),
+            rbd::Status::kOk);
+  EXPECT_EQ(t.lost, 2u);
 }
 
 TEST(AttitudeTracker, BadArgumentsGetStatuses) {

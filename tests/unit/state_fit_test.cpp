@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -114,6 +115,55 @@ TEST(StateFit, FindsTheTrajectoryOfTheOtherFramesWhenTheFirstOnesAreWrong) {
               true_cost, last_error);
   EXPECT_LE(fit.cost, 1.01 * true_cost);
   EXPECT_LT(last_error, 0.5);  // least squares, bent towards the two far frames, ends 13 deg off
+}
+
+// Frames that are not consecutive: with frame numbers 0, 1, 2, ... the fit
+// is fit_state's bit for bit; with every third frame missing (and the first
+// one not frame 0) it still finds the noisy trajectory, through the gaps.
+TEST(StateFit, FitsFramesWithGaps) {
+  const Scene scene;
+  const std::uint32_t span = 30;
+  const auto truth = scene.states(span + 1);
+  const auto all = attitudes(truth, span + 1, 0.03f);
+  std::vector<std::uint32_t> consecutive(20);
+  for (std::uint32_t i = 0; i < 20; ++i) consecutive[i] = 7 + i;
+  rbd::StateFit a{}, b{};
+  ASSERT_EQ(rbd::fit_state(all.data(), 20, scene.inertia, scene.config, &a), rbd::Status::kOk);
+  ASSERT_EQ(rbd::fit_state_frames(all.data(), consecutive.data(), 20, scene.inertia, scene.config, &b), rbd::Status::kOk);
+  EXPECT_EQ(std::memcmp(&a, &b, sizeof a), 0);
+  std::vector<rbd::Mat3> kept;
+  std::vector<std::uint32_t> frame;
+  for (std::uint32_t t = 1; t <= span; ++t) {
+    if (t % 3 == 0) continue;
+    kept.push_back(all[t]);
+    frame.push_back(t);
+  }
+  rbd::StateFit gapped{};
+  ASSERT_EQ(rbd::fit_state_frames(kept.data(), frame.data(), static_cast<std::uint32_t>(kept.size()), scene.inertia,
+                                  scene.config, &gapped), rbd::Status::kOk);
+  // fit.last is frame 29 (the last kept), fit.first frame 1.
+  const double last_deg = kRadToDeg * rotation_angle_between(to_eigen(rbd::quat_to_matrix(gapped.last.inertial_q_body)),
+                                                             to_eigen(rbd::quat_to_matrix(truth[29].inertial_q_body)));
+  const double first_deg = kRadToDeg * rotation_angle_between(to_eigen(rbd::quat_to_matrix(gapped.first.inertial_q_body)),
+                                                              to_eigen(rbd::quat_to_matrix(truth[1].inertial_q_body)));
+  const Eigen::Vector3d pi_true = to_eigen(truth[29].pi_body), pi_fit = to_eigen(gapped.last.pi_body);
+  std::printf("gapped fit: first frame %.2f deg, last %.2f deg off, momentum %.1f %% off\n", first_deg, last_deg,
+              100.0 * (pi_fit - pi_true).norm() / pi_true.norm());
+  EXPECT_LT(last_deg, 2.0);
+  EXPECT_LT(first_deg, 2.0);
+  EXPECT_LT((pi_fit - pi_true).norm(), 0.05 * pi_true.norm());
+  // The frames must increase, and span at most kMaxFitFrames.
+  std::vector<std::uint32_t> bad = frame;
+  bad[3] = bad[2];
+  EXPECT_EQ(rbd::fit_state_frames(kept.data(), bad.data(), 5, scene.inertia, scene.config, &gapped),
+            rbd::Status::kInvalidArgument);
+  bad = {0, 1, rbd::kMaxFitFrames};
+  EXPECT_EQ(rbd::fit_state_frames(kept.data(), bad.data(), 3, scene.inertia, scene.config, &gapped),
+            rbd::Status::kInvalidArgument);
+  bad = {0, 1, rbd::kMaxFitFrames - 1};
+  EXPECT_EQ(rbd::fit_state_frames(kept.data(), bad.data(), 3, scene.inertia, scene.config, &gapped), rbd::Status::kOk);
+  EXPECT_EQ(rbd::fit_state_frames(kept.data(), nullptr, 5, scene.inertia, scene.config, &gapped),
+            rbd::Status::kInvalidArgument);
 }
 
 TEST(StateFit, RefusesBadArgumentsWithStatuses) {

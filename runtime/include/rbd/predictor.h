@@ -63,7 +63,7 @@ class Predictor {
 
   // Tracking frame by frame (rbd/attitude_tracker.h: the attitude filter,
   // acquired by the batch fit), with the model's J and integrator; the
-  // caller owns the tracker (about 1.4 KB). filter_update encodes the frame
+  // caller owns the tracker (about 1.5 KB). filter_update encodes the frame
   // and fuses it (encode()'s statuses, then tracker_measure's);
   // filter_skip is a missing frame. filter_state is the estimate at the
   // last frame (kNotInitialised until the tracker has acquired the body);

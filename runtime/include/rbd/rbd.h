@@ -65,9 +65,9 @@ rbd_status rbd_decode(rbd_predictor* predictor, const float R[9], uint8_t* image
 
 /* Tracking frame by frame (rbd/attitude_tracker.h: the attitude filter,
  * acquired by the batch state fit; Predictor::filter_*). The caller owns the
- * tracker's storage (about 1.4 KB; static on bare metal). */
+ * tracker's storage (about 1.5 KB; static on bare metal). */
 typedef struct {
-  uint64_t opaque[176];
+  uint64_t opaque[192];
 } rbd_tracker;
 typedef struct {
   float measurement_sigma;  /* the encoder's attitude error per axis, 1 sigma (rad) */

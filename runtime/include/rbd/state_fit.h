@@ -60,4 +60,15 @@ struct StateFit {
 Status fit_state(const Mat3* inertial_R_body, std::uint32_t n_frames, const Inertia& inertia,
                  const IntegratorConfig& config, StateFit* fit) noexcept;
 
+// The same fit of n_frames attitudes that need not be consecutive:
+// inertial_R_body[i] is frame frame[i] (strictly increasing, spanning at
+// most kMaxFitFrames frames: frame[n-1] - frame[0] < kMaxFitFrames). The
+// rollout runs through the missing frames; only the measured ones cost.
+// fit->first is the state at frame[0], fit->last at frame[n-1]; the starts'
+// rates are per frame (a chord or a pair divided by the frames between).
+// With frame[i] = frame[0] + i it is fit_state, bit for bit.
+// kInvalidArgument also for a null `frame` or frames out of order or span.
+Status fit_state_frames(const Mat3* inertial_R_body, const std::uint32_t* frame, std::uint32_t n_frames,
+                        const Inertia& inertia, const IntegratorConfig& config, StateFit* fit) noexcept;
+
 }  // namespace rbd
