@@ -329,16 +329,16 @@ Status fit_frames(const Mat3* inertial_R_body, const std::uint32_t* frame, std::
 }  // namespace
 
 Status fit_state(const Mat3* inertial_R_body, std::uint32_t n_frames, const Inertia& inertia,
-                 const IntegratorConfig& config, StateFit* out) noexcept {
-  return fit_frames(inertial_R_body, nullptr, n_frames, inertia, config, out);
+                 const IntegratorConfig& config, StateFit* fit) noexcept {
+  return fit_frames(inertial_R_body, nullptr, n_frames, inertia, config, fit);
 }
 
 Status fit_state_frames(const Mat3* inertial_R_body, const std::uint32_t* frame, std::uint32_t n_frames,
-                        const Inertia& inertia, const IntegratorConfig& config, StateFit* out) noexcept {
+                        const Inertia& inertia, const IntegratorConfig& config, StateFit* fit) noexcept {
   if (frame == nullptr) {
     return Status::kInvalidArgument;
   }
-  return fit_frames(inertial_R_body, frame, n_frames, inertia, config, out);
+  return fit_frames(inertial_R_body, frame, n_frames, inertia, config, fit);
 }
 
 }  // namespace rbd
