@@ -266,6 +266,12 @@ E74a). Every int8 file is calibrated with the output-error range search
 (docs/model-format.md); the four whose float32 file did not change since
 were re-quantised from it with `rbd-requantize` (experiments.md, E83),
 and the non-uniform prism's again with the bias correction (E88).
+Every file is format version 2 and carries its encoder's attitude noise,
+the attitude filter's measurement noise, calibrated without labels
+(docs/model-format.md, "Attitude noise"; E91): made by
+`rbd-requantize --rewrite-float` from each float32 file with the
+calibration options of its int8 file, so the networks are the same bytes
+as before (its report's `attitude_noise` gives the calibration).
 docs/RESULTS.md compares them with the baselines.
 Written by `scripts/models-readme.py` from the runs and the reports.
 
