@@ -1,5 +1,5 @@
-# rbd-bench: the flight runtime against LibTorch float32 (batch 1, one
-# thread) on the same weights, with Google Benchmark. Not a test: run it with
+# rbd-bench: the flight runtime against LibTorch float32 and XNNPACK (batch 1,
+# one thread) on the same weights, with Google Benchmark. Not a test: run it with
 # `build/host-release/bin/rbd-bench` (docs/performance.md).
 find_package(nlohmann_json 3 REQUIRED)
 
@@ -39,3 +39,30 @@ add_dependencies(rbd-bench rbd-bench-runtime)
 add_test(NAME bench_smoke
   COMMAND rbd-bench --benchmark_min_time=0.001 --json ${CMAKE_CURRENT_BINARY_DIR}/bench_smoke.json)
 set_tests_properties(bench_smoke PROPERTIES LABELS bench TIMEOUT 600)
+
+# XNNPACK (Debian libxnnpack-dev, with libpthreadpool-dev for its header):
+# the same networks as XNNPACK operator chains, timed beside the runtime in
+# rbd-bench and checked layer by layer by xnnpack_agreement
+# (docs/performance.md, "Against XNNPACK"). Optional: without it rbd-bench
+# builds and runs without those rows.
+find_path(RBD_XNNPACK_INCLUDE_DIR xnnpack.h)
+find_path(RBD_PTHREADPOOL_INCLUDE_DIR pthreadpool.h)
+find_library(RBD_XNNPACK_LIBRARY NAMES XNNPACK xnnpack)
+if(RBD_XNNPACK_INCLUDE_DIR AND RBD_PTHREADPOOL_INCLUDE_DIR AND RBD_XNNPACK_LIBRARY)
+  message(STATUS "XNNPACK: ${RBD_XNNPACK_LIBRARY} (rbd-bench compares against it)")
+  add_library(rbd_bench_xnnpack STATIC xnnpack_networks.cpp)
+  target_include_directories(rbd_bench_xnnpack SYSTEM PUBLIC ${RBD_XNNPACK_INCLUDE_DIR} ${RBD_PTHREADPOOL_INCLUDE_DIR})
+  target_link_libraries(rbd_bench_xnnpack PUBLIC rbd_bench_path ${RBD_XNNPACK_LIBRARY} PRIVATE rbd::schema)
+  target_compile_definitions(rbd_bench_xnnpack PUBLIC RBD_HAVE_XNNPACK=1)
+  target_compile_options(rbd_bench_xnnpack PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra -Werror)
+  target_link_libraries(rbd-bench PRIVATE rbd_bench_xnnpack)
+
+  add_executable(xnnpack_agreement xnnpack_agreement_main.cpp)
+  target_link_libraries(xnnpack_agreement PRIVATE rbd_bench_xnnpack)
+  target_compile_definitions(xnnpack_agreement PRIVATE RBD_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  target_compile_options(xnnpack_agreement PRIVATE ${RBD_HOST_FLOAT_OPTIONS} -Wall -Wextra -Werror)
+  add_test(NAME xnnpack_agreement COMMAND xnnpack_agreement)
+  set_tests_properties(xnnpack_agreement PROPERTIES LABELS unit TIMEOUT 60)
+else()
+  message(STATUS "XNNPACK not found (libxnnpack-dev, libpthreadpool-dev): rbd-bench without the XNNPACK rows")
+endif()

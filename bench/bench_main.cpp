@@ -4,7 +4,11 @@
 // The weights: a LibTorch so3 SequenceModel made with a fixed seed, in eval
 // mode, exported in memory to float32 and int8 runtime models with the
 // exporter's functions (int8 calibrated on rendered prism frames). The shipped
-// models/prism.{f32,int8}.rbdm are benchmarked in the runtime only.
+// models/prism.{f32,int8}.rbdm are benchmarked in the runtime and, where
+// XNNPACK was found at build time (RBD_HAVE_XNNPACK), as XNNPACK operator
+// chains from the same files (xnnpack_networks.h: float32 and per-channel
+// int8), after a layer-by-layer agreement check; the last tables give
+// runtime time / XNNPACK time.
 //
 //   rbd-bench [--json FILE] [Google Benchmark flags, e.g. --benchmark_repetitions=5]
 //   rbd-bench --callgrind-once encode-int8|encode|rollout30 [--model FILE]
@@ -37,6 +41,9 @@
 #include "rbd/so3.h"
 #include "runtime_path.h"
 #include "torch_networks.h"
+#ifdef RBD_HAVE_XNNPACK
+#include "xnnpack_networks.h"
+#endif
 
 namespace {
 
@@ -201,7 +208,87 @@ void register_runtime(RuntimeCase& c) {
       benchmark::DoNotOptimize(out);
     }
   });
+  // The full path with the images: two frames -> state -> 30 attitudes -> 30 decoded images.
+  if (rt->model.has_decoder) {
+    register_bench((p + "full_decode30").c_str(), [rt, f0, f1](benchmark::State& st) {
+      rbd::RigidBodyState out[kRolloutSteps];
+      std::uint8_t img[kImageBytes];
+      for (auto _ : st) {
+        if (!rbd::bench::full_path(*rt, f0, f1, kImageBytes, out)) st.SkipWithError("full path failed");
+        for (std::uint32_t k = 0; k < kRolloutSteps; ++k) {
+          if (rt->predictor.decode(rbd::quat_to_matrix(out[k].inertial_q_body), img, kImageBytes) != rbd::Status::kOk) {
+            st.SkipWithError("decode failed");
+          }
+          benchmark::DoNotOptimize(img);
+        }
+      }
+    });
+  }
 }
+
+#ifdef RBD_HAVE_XNNPACK
+// XNNPACK (operator API, no thread pool: the calling thread) on the same
+// model file's weights (xnnpack_networks.h), with the runtime's own
+// rotation map, state and rollout: only the networks differ.
+struct XnnCase {
+  std::string label;  // "prism-f32", "prism-int8"
+  RuntimeCase* rc = nullptr;
+  std::unique_ptr<rbd::bench::xnn::XnnModel> xm;
+};
+
+void register_xnnpack(XnnCase& c) {
+  const std::string p = "xnnpack/" + c.label + "/";
+  const std::uint8_t* f0 = c.rc->frames.f0.data();
+  const std::uint8_t* f1 = c.rc->frames.f1.data();
+  rbd::bench::xnn::XnnModel* xm = c.xm.get();
+  RuntimeModel* rt = c.rc->rt.get();
+  RuntimeCase* cp = c.rc;
+  register_bench((p + "encode").c_str(), [xm, f0](benchmark::State& st) {
+    rbd::Mat3 R{};
+    for (auto _ : st) {
+      if (!xm->encode(f0, &R)) st.SkipWithError("encode failed");
+      benchmark::DoNotOptimize(R);
+    }
+  });
+  register_bench((p + "estimate_state").c_str(), [xm, f0, f1](benchmark::State& st) {
+    rbd::EstimatedState s{};
+    for (auto _ : st) {
+      if (!xm->estimate_state(f0, f1, &s)) st.SkipWithError("estimate failed");
+      benchmark::DoNotOptimize(s);
+    }
+  });
+  register_bench((p + "decode").c_str(), [xm, cp](benchmark::State& st) {
+    std::uint8_t img[kImageBytes];
+    for (auto _ : st) {
+      if (!xm->decode(cp->state.inertial_R_body, img)) st.SkipWithError("decode failed");
+      benchmark::DoNotOptimize(img);
+    }
+  });
+  auto full = [xm, rt, f0, f1](rbd::RigidBodyState out[kRolloutSteps]) {
+    rbd::EstimatedState s{};
+    return xm->estimate_state(f0, f1, &s) &&
+           rt->predictor.rollout(s.state(), kRolloutSteps, out, kRolloutSteps) == rbd::Status::kOk;
+  };
+  register_bench((p + "full").c_str(), [full](benchmark::State& st) {
+    rbd::RigidBodyState out[kRolloutSteps];
+    for (auto _ : st) {
+      if (!full(out)) st.SkipWithError("full path failed");
+      benchmark::DoNotOptimize(out);
+    }
+  });
+  register_bench((p + "full_decode30").c_str(), [full, xm](benchmark::State& st) {
+    rbd::RigidBodyState out[kRolloutSteps];
+    std::uint8_t img[kImageBytes];
+    for (auto _ : st) {
+      if (!full(out)) st.SkipWithError("full path failed");
+      for (std::uint32_t k = 0; k < kRolloutSteps; ++k) {
+        if (!xm->decode(rbd::quat_to_matrix(out[k].inertial_q_body), img)) st.SkipWithError("decode failed");
+        benchmark::DoNotOptimize(img);
+      }
+    }
+  });
+}
+#endif
 
 // LibTorch float32, batch 1, one thread, eval mode, no autograd.
 void register_libtorch(Seeded& s) {
@@ -414,6 +501,41 @@ int main(int argc, char** argv) {
     add("prism-int8", prism_int8, prism);
     add("prism-f32", prism_f32, prism);
     for (auto& c : cases) register_runtime(*c);
+#ifdef RBD_HAVE_XNNPACK
+    // The XNNPACK chains must agree with the runtime layer by layer (the
+    // test xnnpack_agreement checks the same), or there are no XNNPACK rows.
+    std::vector<std::unique_ptr<XnnCase>> xnn_cases;
+    nlohmann::json xnn_agreement;
+    for (auto& c : cases) {
+      if (c->label != "prism-f32" && c->label != "prism-int8") continue;
+      auto x = std::make_unique<XnnCase>();
+      x->label = c->label;
+      x->rc = c.get();
+      x->xm = std::make_unique<rbd::bench::xnn::XnnModel>(c->rt->model);
+      std::string why;
+      const auto a = rbd::bench::xnn::check_agreement(c->rt->predictor, c->rt->model, *x->xm, c->frames.f0.data(), &why);
+      if (a.empty()) throw std::runtime_error("xnnpack " + c->label + ": " + why);
+      for (const auto& n : a) {
+        double worst_q = 0, worst_rel = 0;
+        for (const auto& l : n.layers) {
+          if (l.int8) {
+            worst_q = std::max(worst_q, l.max_abs_diff);
+          } else {
+            worst_rel = std::max(worst_rel, l.rel);
+          }
+        }
+        std::printf("xnnpack %-10s %s: every layer within tolerance: %s (worst layer: int8 %g quanta, float %.3g relative)\n",
+                    c->label.c_str(), n.network.c_str(), n.ok ? "yes" : "NO", worst_q, worst_rel);
+        xnn_agreement[c->label][n.network] = {{"ok", n.ok}, {"worst_int8_quanta", worst_q}, {"worst_float_rel", worst_rel}};
+        if (!n.ok) {
+          std::fputs(rbd::bench::xnn::format_agreement(a).c_str(), stderr);
+          throw std::runtime_error("xnnpack " + c->label + ": the XNNPACK chain disagrees with the runtime");
+        }
+      }
+      xnn_cases.push_back(std::move(x));
+    }
+    for (auto& x : xnn_cases) register_xnnpack(*x);
+#endif
     register_libtorch(seeded);
     register_mac();
 
@@ -453,7 +575,7 @@ int main(int argc, char** argv) {
     j["note"] = "medians over Google Benchmark repetitions of the time per operation (ns); cpu is primary";
     j["repetitions"] = reporter.cpu_ns["runtime/int8/encode"].size();
     j["rollout_steps"] = kRolloutSteps;
-    const char* ops[] = {"encode", "estimate_state", "rollout_step", "rollout30", "decode", "full"};
+    const char* ops[] = {"encode", "estimate_state", "rollout_step", "rollout30", "decode", "full", "full_decode30"};
     auto table = [&](const char* title, const char* key, std::map<std::string, std::vector<double>>& times) {
       auto m = [&](const std::string& name) { return median(times[name]); };
       std::printf("\nMedian %s time per operation, microseconds (repetitions: %zu)\n", title,
@@ -494,6 +616,47 @@ int main(int argc, char** argv) {
     };
     table("CPU", "median_cpu", reporter.cpu_ns);
     table("real", "median_real", reporter.real_ns);
+#ifdef RBD_HAVE_XNNPACK
+    j["xnnpack_agreement"] = xnn_agreement;
+    auto xnn_table = [&](const char* title, const char* key, std::map<std::string, std::vector<double>>& times) {
+      auto m = [&](const std::string& name) { return median(times[name]); };
+      std::printf("\nAgainst XNNPACK (shipped prism models, batch 1, one thread): median %s time, microseconds;\n"
+                  "ratio = runtime time / XNNPACK time (above 1: XNNPACK is faster)\n", title);
+      std::printf("%-15s %11s %11s %8s %11s %11s %8s\n", "operation", "rt f32", "xnn f32", "rt/xnn", "rt int8", "xnn int8",
+                  "rt/xnn");
+      for (const char* op : {"encode", "estimate_state", "decode", "full", "full_decode30"}) {
+        const double r32 = m(std::string("runtime/prism-f32/") + op), x32 = m(std::string("xnnpack/prism-f32/") + op);
+        const double r8 = m(std::string("runtime/prism-int8/") + op), x8 = m(std::string("xnnpack/prism-int8/") + op);
+        auto us = [](double ns) {
+          if (ns < 0) return std::string("-");
+          char b[32];
+          std::snprintf(b, sizeof b, ns < 1e4 ? "%.3f" : "%.1f", ns / 1e3);
+          return std::string(b);
+        };
+        auto ratio = [](double a, double b) {
+          if (a < 0 || b <= 0) return std::string("-");
+          char b2[32];
+          std::snprintf(b2, sizeof b2, "%.2fx", a / b);
+          return std::string(b2);
+        };
+        std::printf("%-15s %11s %11s %8s %11s %11s %8s\n", op, us(r32).c_str(), us(x32).c_str(), ratio(r32, x32).c_str(),
+                    us(r8).c_str(), us(x8).c_str(), ratio(r8, x8).c_str());
+        nlohmann::json row;
+        auto put = [&](const char* k, double ns) {
+          if (ns >= 0) row[k] = ns;
+        };
+        put("runtime_f32_ns", r32);
+        put("xnnpack_f32_ns", x32);
+        put("runtime_int8_ns", r8);
+        put("xnnpack_int8_ns", x8);
+        if (r32 >= 0 && x32 > 0) row["runtime_over_xnnpack_f32"] = r32 / x32;
+        if (r8 >= 0 && x8 > 0) row["runtime_over_xnnpack_int8"] = r8 / x8;
+        j["xnnpack"][key][op] = row;
+      }
+    };
+    xnn_table("CPU", "median_cpu", reporter.cpu_ns);
+    xnn_table("real", "median_real", reporter.real_ns);
+#endif
     const double mac_scalar = static_cast<double>(kMacLength) / (med("mac/int8_scalar") * 1e-9);
     const double mac_vec = static_cast<double>(kMacLength) / (med("mac/int8_runtime_flags") * 1e-9);
     std::printf("\nMACs per frame and achieved rate (median CPU time)\n");

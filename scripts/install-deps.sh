@@ -28,6 +28,8 @@ PACKAGES=(
   python3-numpy       # the test that opens datasets with numpy, as users do
   libtorch-dev        # LibTorch (C++ PyTorch): the trainer's networks, autograd, optimiser
   libgloo-dev         # Gloo headers for LibTorch's c10d process groups (multi-process training)
+  libxnnpack-dev      # XNNPACK: the networks as XNNPACK operators, timed beside the runtime (rbd-bench)
+  libpthreadpool-dev  # pthreadpool.h, which xnnpack.h includes
   googletest          # GoogleTest sources, built by each cross build with its compiler
   g++-aarch64-linux-gnu    # cross compiler: 64-bit Arm Linux (preset cross-aarch64)
   g++-arm-linux-gnueabihf  # cross compiler: 32-bit Arm Linux, hard float (cross-armhf)
