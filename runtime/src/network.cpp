@@ -16,10 +16,10 @@ template <typename T>
 void rearrange(const schema::Layer* layer, const schema::Shape& in, const T* src, T* dst) noexcept {
   const schema::Shape& out = *layer->output_shape();
   if (const schema::MaxPool2d* p = layer->params_as_MaxPool2d()) {
-    kernels::maxpool2d(in.channels(), in.height(), in.width(), p->size(), p->stride(), out.height(), out.width(), src,
-                       dst);
+    kernels::maxpool2d_fast(in.channels(), in.height(), in.width(), p->size(), p->stride(), out.height(), out.width(),
+                            src, dst);
   } else if (const schema::Upsample* u = layer->params_as_Upsample()) {
-    kernels::upsample_nearest(in.channels(), in.height(), in.width(), u->factor(), src, dst);
+    kernels::upsample_nearest_fast(in.channels(), in.height(), in.width(), u->factor(), src, dst);
   }
 }
 

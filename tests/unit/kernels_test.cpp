@@ -9,6 +9,7 @@
 #include <cstring>
 #include <limits>
 #include <random>
+#include <type_traits>
 #include <vector>
 
 #include "kernels/reference.h"
@@ -318,6 +319,52 @@ TEST(FastConvF32, MatchesTheReferenceBitForBit) {
       EXPECT_EQ(run_f32(L, true), run_f32(L, false)) << s[0] << "x" << s[1] << "x" << s[2] << " pad " << s[4];
     }
   }
+}
+
+// Max-pool and up-sampling: the fast loops give the reference's values bit
+// for bit, for int8 and for float32 (with signed zeros and NaNs, whose
+// result depends on the order of the comparisons), on every size, stride
+// and factor the verifier admits in a small range.
+template <typename T>
+std::vector<T> random_tensor(std::mt19937& rng, std::size_t n) {
+  std::vector<T> v(n);
+  std::uniform_int_distribution<int> q(-128, 127);
+  for (std::size_t i = 0; i < n; ++i) {
+    const int r = q(rng);
+    if constexpr (std::is_same_v<T, float>) {
+      v[i] = r == 0 ? -0.0f : (r == 1 ? std::numeric_limits<float>::quiet_NaN() : 0.25f * static_cast<float>(r % 9));
+    } else {
+      v[i] = static_cast<T>(r % 7);  // ties, so the first of equal values must win
+    }
+  }
+  return v;
+}
+
+template <typename T>
+void check_rearrangements(std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  for (int trial = 0; trial < 60; ++trial) {
+    const std::uint32_t c = 1 + rng() % 5, h = 2 + rng() % 13, w = 2 + rng() % 13;
+    const std::uint32_t size = 1 + rng() % 3, stride = 1 + rng() % 3;
+    const std::uint32_t sz = trial % 3 == 0 ? 2u : (size <= h && size <= w ? size : 1u);
+    const std::uint32_t st = trial % 3 == 0 ? 2u : stride;
+    const std::uint32_t oh = (h - sz) / st + 1, ow = (w - sz) / st + 1;
+    const std::vector<T> in = random_tensor<T>(rng, static_cast<std::size_t>(c) * h * w);
+    std::vector<T> a(static_cast<std::size_t>(c) * oh * ow), b(a.size());
+    rbd::kernels::maxpool2d(c, h, w, sz, st, oh, ow, in.data(), a.data());
+    rbd::kernels::maxpool2d_fast(c, h, w, sz, st, oh, ow, in.data(), b.data());
+    ASSERT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(T)), 0) << trial << " pool " << sz << "/" << st;
+    const std::uint32_t factor = 1 + rng() % 4;
+    std::vector<T> u(static_cast<std::size_t>(c) * h * w * factor * factor), v(u.size());
+    rbd::kernels::upsample_nearest(c, h, w, factor, in.data(), u.data());
+    rbd::kernels::upsample_nearest_fast(c, h, w, factor, in.data(), v.data());
+    ASSERT_EQ(std::memcmp(u.data(), v.data(), u.size() * sizeof(T)), 0) << trial << " factor " << factor;
+  }
+}
+
+TEST(Rearrangement, FastMaxPoolAndUpsamplingMatchTheReference) {
+  check_rearrangements<std::int8_t>(21);
+  check_rearrangements<float>(22);
 }
 
 }  // namespace

@@ -152,5 +152,62 @@ void upsample_nearest(std::uint32_t channels, std::uint32_t in_h, std::uint32_t 
   }
 }
 
+// The same outputs as maxpool2d, bit for bit: each output is the same
+// sequence of comparisons (window[0], then row by row), with the paper's
+// 2 x 2, stride 2 case as a loop over the output columns that the compiler
+// vectorises, and maxpool2d itself otherwise.
+template <typename T>
+void maxpool2d_fast(std::uint32_t channels, std::uint32_t in_h, std::uint32_t in_w, std::uint32_t size,
+                    std::uint32_t stride, std::uint32_t out_h, std::uint32_t out_w, const T* in, T* out) noexcept {
+  if (size != 2u || stride != 2u) {
+    maxpool2d(channels, in_h, in_w, size, stride, out_h, out_w, in, out);
+    return;
+  }
+  for (std::uint32_t c = 0; c < channels; ++c) {
+    for (std::uint32_t y = 0; y < out_h; ++y) {
+      const T* row0 = in + (c * in_h + 2u * y) * in_w;
+      const T* row1 = row0 + in_w;
+      T* o = out + (c * out_h + y) * out_w;
+      for (std::uint32_t x = 0; x < out_w; ++x) {
+        const std::uint32_t x2 = 2u * x;
+        T m = row0[x2];
+        const T b = row0[x2 + 1u];
+        m = b > m ? b : m;
+        const T d = row1[x2];
+        m = d > m ? d : m;
+        const T e = row1[x2 + 1u];
+        m = e > m ? e : m;
+        o[x] = m;
+      }
+    }
+  }
+}
+
+// The same outputs as upsample_nearest (only copies): each input row is
+// widened once into the first of its `factor` output rows, which is then
+// copied to the others, with no division per element.
+template <typename T>
+void upsample_nearest_fast(std::uint32_t channels, std::uint32_t in_h, std::uint32_t in_w, std::uint32_t factor,
+                           const T* in, T* out) noexcept {
+  const std::uint32_t out_w = in_w * factor;
+  for (std::uint32_t c = 0; c < channels; ++c) {
+    for (std::uint32_t y = 0; y < in_h; ++y) {
+      const T* src = in + (c * in_h + y) * in_w;
+      T* first = out + (c * in_h + y) * factor * out_w;
+      for (std::uint32_t x = 0; x < in_w; ++x) {
+        for (std::uint32_t f = 0; f < factor; ++f) {
+          first[x * factor + f] = src[x];
+        }
+      }
+      for (std::uint32_t r = 1; r < factor; ++r) {
+        T* row = first + r * out_w;
+        for (std::uint32_t x = 0; x < out_w; ++x) {
+          row[x] = first[x];
+        }
+      }
+    }
+  }
+}
+
 }  // namespace kernels
 }  // namespace rbd
