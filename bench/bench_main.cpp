@@ -23,6 +23,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <iostream>
@@ -38,6 +39,7 @@
 #include "memory.h"
 #include "model_builder.h"
 #include "models.h"
+#include "rbd/network.h"
 #include "rbd/so3.h"
 #include "runtime_path.h"
 #include "torch_networks.h"
@@ -449,6 +451,20 @@ int libtorch_rss_child() {
   return 0;
 }
 
+// RBD_KERNELS=portable: the runtime's portable kernels only (no AVX-512),
+// the same bits (rbd::set_kernel_choice); anything else but unset or "auto"
+// is refused.
+void apply_kernel_choice_from_environment() {
+  const char* v = std::getenv("RBD_KERNELS");
+  const std::string choice = v == nullptr ? "auto" : v;
+  if (choice == "portable") {
+    rbd::set_kernel_choice(rbd::KernelChoice::kPortable);
+  } else if (choice != "auto") {
+    throw std::runtime_error("RBD_KERNELS=" + choice + ": auto or portable");
+  }
+  std::printf("runtime kernels: %s (RBD_KERNELS=auto|portable)\n", choice.c_str());
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -476,6 +492,7 @@ int main(int argc, char** argv) {
       throw std::runtime_error(exe + ": cannot execute");
     }
     rbd::host::retain_freed_memory(argv);  // as rbd-train/-eval/-export run LibTorch
+    apply_kernel_choice_from_environment();
     torch::set_num_threads(1);
     torch::set_num_interop_threads(1);
     if (torch_rss) return libtorch_rss_child();

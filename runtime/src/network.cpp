@@ -1,10 +1,19 @@
 #include "rbd/network.h"
 
+#include <atomic>
+
 #include "fb.h"
 #include "kernels/reference.h"
 
 namespace rbd {
 namespace {
+
+// The process-wide kernel choice. Constant-initialised (no guard); relaxed:
+// a choice is made before the networks run.
+std::atomic<std::uint8_t>& kernel_choice_state() noexcept {
+  static std::atomic<std::uint8_t> state{static_cast<std::uint8_t>(KernelChoice::kAuto)};
+  return state;
+}
 
 kernels::Conv2dGeometry geometry(const schema::Conv2d* p, const schema::Shape& in, const schema::Shape& out) noexcept {
   return {in.channels(), in.height(), in.width(), out.channels(), out.height(), out.width(), p->kernel(), p->stride(),
@@ -147,6 +156,14 @@ Status run_network(const Model& model, NetworkId network, void* const buffers[2]
     *output = buf[current];
   }
   return Status::kOk;
+}
+
+void set_kernel_choice(KernelChoice choice) noexcept {
+  kernel_choice_state().store(static_cast<std::uint8_t>(choice), std::memory_order_relaxed);
+}
+
+KernelChoice kernel_choice() noexcept {
+  return static_cast<KernelChoice>(kernel_choice_state().load(std::memory_order_relaxed));
 }
 
 }  // namespace rbd

@@ -15,6 +15,16 @@ enum class NetworkId : std::uint8_t { kEncoder = 0, kDecoder = 1 };
 // per the model's number type) and element count.
 using LayerObserver = void (*)(void* context, std::uint32_t layer, const void* output, std::uint32_t elements);
 
+// Which kernels the networks run, process-wide. Every choice gives the
+// same bits (the optional kernels are checked against the reference ones on
+// every target): the choice is for measuring, and for applications that
+// must not use a CPU extension. kAuto: the CPU's fastest (the AVX-512 VNNI
+// int8 kernels on x86-64 CPUs that have them); kPortable: the portable
+// kernels only. rbd-bench takes it from RBD_KERNELS=portable.
+enum class KernelChoice : std::uint8_t { kAuto = 0, kPortable = 1 };
+void set_kernel_choice(KernelChoice choice) noexcept;
+KernelChoice kernel_choice() noexcept;
+
 // Runs one network. The input tensor (CHW, the model's element type) must be
 // in buffers[0]; buffers[b] must hold plan.buffer_elements[b] elements.
 // *output points at the result (in one of the two buffers).

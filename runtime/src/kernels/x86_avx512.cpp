@@ -36,6 +36,7 @@
 // vpdpbusd, with the same bracket. Activation tables: two 128-byte
 // permutations (vpermi2b) and a blend on the index's top bit.
 #include "reference.h"
+#include "rbd/network.h"
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #include <cpuid.h>
@@ -341,6 +342,9 @@ bool avx512_available() noexcept {
   // 0: not yet known, 1: absent, 2: present. Constant-initialised (no guard);
   // relaxed, since every thread that detects finds the same answer.
   static std::atomic<int> state{0};
+  if (kernel_choice() == KernelChoice::kPortable) {
+    return false;
+  }
   int known = state.load(std::memory_order_relaxed);
   if (known == 0) {
     known = detect() ? 2 : 1;
