@@ -106,7 +106,24 @@ d = json.load(open(sys.argv[1]))
 assert d["estimator"] == "filter" and d["filter"]["drop_every"] == 4 and d["filter"]["acquire_frames"] == 3, d.get("filter")
 assert d["rate_error"]["at_frame"] == 7 and d["rate_error"]["relative_mean"] >= 0.0
 PY
-for bad in "--observe 2 --estimator filter" "--observe 5 --drop-every 3" "--observe 5 --estimator filter --acquire-frames 6"; do
+# --image-noise: 0 is no noise; a level is seeded (two runs agree) and moves
+# the encodings; the held frame (the clean truth) does not move.
+"$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 6 --observe 5 --image-noise 0 \
+  --json "$work/noise0.json" >/dev/null || fail "score --image-noise 0"
+[ "$(score_mse "$work/noise0.json")" = "$(score_mse "$work/score5.json")" ] || fail "--image-noise 0 changes the scores"
+for run in a b; do
+  "$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 6 --observe 5 --image-noise 20 \
+    --json "$work/noise20$run.json" >/dev/null || fail "score --image-noise 20"
+done
+cmp -s "$work/noise20a.json" "$work/noise20b.json" || fail "--image-noise is not reproducible"
+python3 - "$work/noise20a.json" "$work/score5.json" <<'PY' || fail "score --image-noise: json"
+import json, sys
+n, c = (json.load(open(p)) for p in sys.argv[1:3])
+assert n["image_noise"] == 20 and c["image_noise"] == 0, (n["image_noise"], c["image_noise"])
+assert n["attitude_error_deg"]["per_trajectory"] != c["attitude_error_deg"]["per_trajectory"], "noise moved no encoding"
+assert n["hold_last_seen_pixel_mse_x1e3"] == c["hold_last_seen_pixel_mse_x1e3"], "the held clean frame moved"
+PY
+for bad in "--observe 2 --estimator filter" "--observe 5 --drop-every 3" "--observe 5 --estimator filter --acquire-frames 6" "--image-noise -1"; do
   out=$("$BIN/rbd-score" --model "$work/test.int8.rbdm" --dataset "$work/ds" --horizon 3 $bad 2>&1); rc=$?
   [ $rc -ne 0 ] || fail "score $bad accepted: $out"
 done
