@@ -451,6 +451,22 @@ int libtorch_rss_child() {
   return 0;
 }
 
+// A table cell: nanoseconds as microseconds, "-" for a missing figure.
+std::string table_us(double ns) {
+  if (ns < 0) return std::string("-");
+  char b[32];
+  std::snprintf(b, sizeof b, ns < 1e4 ? "%.3f" : "%.1f", ns / 1e3);
+  return std::string(b);
+}
+
+// A table cell: a / b as "N.NNx", "-" for a missing figure.
+std::string table_ratio(double a, double b) {
+  if (a < 0 || b <= 0) return std::string("-");
+  char cell[32];
+  std::snprintf(cell, sizeof cell, "%.2fx", a / b);
+  return std::string(cell);
+}
+
 // RBD_KERNELS=portable: the runtime's portable kernels only (no AVX-512),
 // the same bits (rbd::set_kernel_choice); anything else but unset or "auto"
 // is refused.
@@ -603,20 +619,8 @@ int main(int argc, char** argv) {
         const double i8 = m(std::string("runtime/int8/") + op), f32 = m(std::string("runtime/f32/") + op);
         const double lt = m(std::string("libtorch/f32/") + op);
         const double p8 = m(std::string("runtime/prism-int8/") + op), p32 = m(std::string("runtime/prism-f32/") + op);
-        auto us = [](double ns) {
-          if (ns < 0) return std::string("-");
-          char b[32];
-          std::snprintf(b, sizeof b, ns < 1e4 ? "%.3f" : "%.1f", ns / 1e3);
-          return std::string(b);
-        };
-        auto ratio = [](double a, double b) {
-          if (a < 0 || b <= 0) return std::string("-");
-          char b2[32];
-          std::snprintf(b2, sizeof b2, "%.2fx", a / b);
-          return std::string(b2);
-        };
-        std::printf("%-15s %11s %11s %11s %9s %9s %11s %11s\n", op, us(i8).c_str(), us(f32).c_str(), us(lt).c_str(),
-                    ratio(lt, i8).c_str(), ratio(lt, f32).c_str(), us(p8).c_str(), us(p32).c_str());
+        std::printf("%-15s %11s %11s %11s %9s %9s %11s %11s\n", op, table_us(i8).c_str(), table_us(f32).c_str(), table_us(lt).c_str(),
+                    table_ratio(lt, i8).c_str(), table_ratio(lt, f32).c_str(), table_us(p8).c_str(), table_us(p32).c_str());
         nlohmann::json row;
         auto put = [&](const char* k, double ns) {
           if (ns >= 0) row[k] = ns;
@@ -644,20 +648,8 @@ int main(int argc, char** argv) {
       for (const char* op : {"encode", "estimate_state", "decode", "full", "full_decode30"}) {
         const double r32 = m(std::string("runtime/prism-f32/") + op), x32 = m(std::string("xnnpack/prism-f32/") + op);
         const double r8 = m(std::string("runtime/prism-int8/") + op), x8 = m(std::string("xnnpack/prism-int8/") + op);
-        auto us = [](double ns) {
-          if (ns < 0) return std::string("-");
-          char b[32];
-          std::snprintf(b, sizeof b, ns < 1e4 ? "%.3f" : "%.1f", ns / 1e3);
-          return std::string(b);
-        };
-        auto ratio = [](double a, double b) {
-          if (a < 0 || b <= 0) return std::string("-");
-          char b2[32];
-          std::snprintf(b2, sizeof b2, "%.2fx", a / b);
-          return std::string(b2);
-        };
-        std::printf("%-15s %11s %11s %8s %11s %11s %8s\n", op, us(r32).c_str(), us(x32).c_str(), ratio(r32, x32).c_str(),
-                    us(r8).c_str(), us(x8).c_str(), ratio(r8, x8).c_str());
+        std::printf("%-15s %11s %11s %8s %11s %11s %8s\n", op, table_us(r32).c_str(), table_us(x32).c_str(), table_ratio(r32, x32).c_str(),
+                    table_us(r8).c_str(), table_us(x8).c_str(), table_ratio(r8, x8).c_str());
         nlohmann::json row;
         auto put = [&](const char* k, double ns) {
           if (ns >= 0) row[k] = ns;

@@ -96,7 +96,7 @@ struct FilterSettings {
 // gate refused.
 rbd::Status filtered_state(const rbd::Model& m, const std::vector<rbd::Mat3>& seen, const FilterSettings& fs,
                            rbd::RigidBodyState* out, std::uint32_t* rejected) {
-  rbd::TrackerConfig config = rbd::tracker_config_with_sigma(fs.sigma_rad > 0.0f ? fs.sigma_rad : m.measurement_sigma);
+  rbd::TrackerConfig config = rbd::tracker_config_with_sigma(fs.sigma_rad);  // main resolves 0 to the file's noise
   config.acquire_frames = fs.acquire_frames;
   rbd::AttitudeTracker tracker{};
   rbd::Status st = rbd::tracker_init(config, &tracker);
