@@ -28,6 +28,11 @@ add_library(rbd_runtime STATIC
   src/kernels/fast_i8.cpp
   src/kernels/fast_f32.cpp
   src/kernels/x86_avx512.cpp
+  src/kernels/x86_cpu.cpp
+  src/kernels/x86_avx2.cpp
+  src/kernels/x86_f32.cpp
+  src/kernels/arm_neon.cpp
+  src/kernels/arm_dsp.cpp
 )
 add_library(rbd::runtime ALIAS rbd_runtime)
 include(GNUInstallDirs)

@@ -138,6 +138,9 @@ rbd_unit_test(determinism_test)
 rbd_unit_test(kernels_test)
 target_include_directories(kernels_test PRIVATE ${CMAKE_SOURCE_DIR}/runtime/src)
 target_link_libraries(kernels_test PRIVATE rbd::schema)
+rbd_unit_test(kernels_x86_test)
+target_include_directories(kernels_x86_test PRIVATE ${CMAKE_SOURCE_DIR}/runtime/src)
+target_link_libraries(kernels_x86_test PRIVATE rbd::schema)
 
 # Host-side code (exceptions allowed; not flight code).
 if(RBD_BUILD_HOST_TOOLS)

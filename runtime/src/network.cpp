@@ -43,7 +43,7 @@ bool layer_f32(const schema::Layer* layer, const schema::Shape& in, const float*
     }
     case schema::LayerParams::Dense: {
       const schema::Dense* p = layer->params_as_Dense();
-      kernels::dense_f32(p->in_features(), p->out_features(), src, p->weights_f32()->data(), p->bias_f32()->data(), dst);
+      kernels::dense_f32_fast(p->in_features(), p->out_features(), src, p->weights_f32()->data(), p->bias_f32()->data(), dst);
       return true;
     }
     case schema::LayerParams::MaxPool2d:
@@ -52,7 +52,7 @@ bool layer_f32(const schema::Layer* layer, const schema::Shape& in, const float*
       return true;
     case schema::LayerParams::Activation: {
       const schema::Activation* p = layer->params_as_Activation();
-      kernels::activation_f32(p->kind(), p->alpha(), out.channels() * out.height() * out.width(), self);
+      kernels::activation_f32_fast(p->kind(), p->alpha(), out.channels() * out.height() * out.width(), self);
       return false;
     }
     case schema::LayerParams::ChannelAffine: {

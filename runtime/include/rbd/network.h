@@ -18,10 +18,15 @@ using LayerObserver = void (*)(void* context, std::uint32_t layer, const void* o
 // Which kernels the networks run, process-wide. Every choice gives the
 // same bits (the optional kernels are checked against the reference ones on
 // every target): the choice is for measuring, and for applications that
-// must not use a CPU extension. kAuto: the CPU's fastest (the AVX-512 VNNI
-// int8 kernels on x86-64 CPUs that have them); kPortable: the portable
-// kernels only. rbd-bench takes it from RBD_KERNELS=portable.
-enum class KernelChoice : std::uint8_t { kAuto = 0, kPortable = 1 };
+// must not use a CPU extension.
+//   kAuto:      the CPU's fastest (x86-64: AVX-512 VNNI, else AVX2; aarch64:
+//               NEON, with the dot-product instructions where the CPU has
+//               them; Cortex-M4/M7: the DSP extension's dual 16-bit MACs).
+//   kNoAvx512:  as kAuto, but never the AVX-512 kernels: what an x86-64 CPU
+//               with AVX2 and without AVX-512 runs (elsewhere the same as kAuto).
+//   kPortable:  the portable kernels only (plain C++, no CPU extension).
+// rbd-bench takes it from RBD_KERNELS=auto|no-avx512|portable.
+enum class KernelChoice : std::uint8_t { kAuto = 0, kPortable = 1, kNoAvx512 = 2 };
 void set_kernel_choice(KernelChoice choice) noexcept;
 KernelChoice kernel_choice() noexcept;
 

@@ -145,6 +145,9 @@ void conv_padded(const Conv2dGeometry& g, const float* in, const float* w, const
 }  // namespace
 
 void conv2d_f32_fast(const Conv2dGeometry& g, const float* in, const float* w, const float* b, float* out) noexcept {
+  if (conv2d_f32_x86(g, in, w, b, out) || conv2d_f32_neon(g, in, w, b, out)) {
+    return;
+  }
   if (g.stride == 1u && g.padding == 0u && g.in_width <= kGroupWords) {
     conv_unpadded(g, in, w, b, out);
   } else if (g.stride == 1u && g.out_width <= kAccWords) {
@@ -152,6 +155,21 @@ void conv2d_f32_fast(const Conv2dGeometry& g, const float* in, const float* w, c
   } else {
     conv2d_f32(g, in, w, b, out);
   }
+}
+
+void dense_f32_fast(std::uint32_t n_in, std::uint32_t n_out, const float* in, const float* w, const float* b,
+                    float* out) noexcept {
+  if (dense_f32_x86(n_in, n_out, in, w, b, out) || dense_f32_neon(n_in, n_out, in, w, b, out)) {
+    return;
+  }
+  dense_f32(n_in, n_out, in, w, b, out);
+}
+
+void activation_f32_fast(schema::ActivationKind kind, float alpha, std::uint32_t n, float* x) noexcept {
+  if (kind == schema::ActivationKind::Elu && (elu_f32_x86(alpha, n, x) || elu_f32_neon(alpha, n, x))) {
+    return;
+  }
+  activation_f32(kind, alpha, n, x);
 }
 
 }  // namespace kernels

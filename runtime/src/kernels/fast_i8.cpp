@@ -181,17 +181,25 @@ void conv_padded(const Conv2dGeometry& g, const std::int8_t* in, std::int16_t zp
 void conv2d_i8_fast(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
                     const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
                     std::int32_t zp_out, std::int8_t* out) noexcept {
-  if (!conv2d_i8_avx512(g, in, zp_in, w, b, multiplier, shift, zp_out, out)) {
-    conv2d_i8_portable(g, in, zp_in, w, b, multiplier, shift, zp_out, out);
+  if (conv2d_i8_avx512(g, in, zp_in, w, b, multiplier, shift, zp_out, out) ||
+      conv2d_i8_avx2(g, in, zp_in, w, b, multiplier, shift, zp_out, out) ||
+      conv2d_i8_neon(g, in, zp_in, w, b, multiplier, shift, zp_out, out) ||
+      conv2d_i8_dsp(g, in, zp_in, w, b, multiplier, shift, zp_out, out)) {
+    return;
   }
+  conv2d_i8_portable(g, in, zp_in, w, b, multiplier, shift, zp_out, out);
 }
 
 void dense_i8_fast(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,
                    const std::int8_t* w, const std::int32_t* b, const std::int32_t* multiplier,
                    const std::uint8_t* shift, std::int32_t zp_out, std::int8_t* out) noexcept {
-  if (!dense_i8_avx512(n_in, n_out, in, zp_in, w, b, multiplier, shift, zp_out, out)) {
-    dense_i8(n_in, n_out, in, zp_in, w, b, multiplier, shift, zp_out, out);
+  if (dense_i8_avx512(n_in, n_out, in, zp_in, w, b, multiplier, shift, zp_out, out) ||
+      dense_i8_avx2(n_in, n_out, in, zp_in, w, b, multiplier, shift, zp_out, out) ||
+      dense_i8_neon(n_in, n_out, in, zp_in, w, b, multiplier, shift, zp_out, out) ||
+      dense_i8_dsp(n_in, n_out, in, zp_in, w, b, multiplier, shift, zp_out, out)) {
+    return;
   }
+  dense_i8(n_in, n_out, in, zp_in, w, b, multiplier, shift, zp_out, out);
 }
 
 void dense_i8_to_f32_fast(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,

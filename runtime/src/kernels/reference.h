@@ -117,6 +117,58 @@ void channel_affine_i8(std::uint32_t channels, std::uint32_t plane, std::int32_t
 // x[i] = table[x[i] + 128].
 void lookup_i8(std::uint32_t n, const std::int8_t* table, std::int8_t* x) noexcept;
 
+// ---- kernels for one CPU family ----
+// Each gives its reference kernel's bits, or returns false without writing
+// when it does not apply: built for another target, the CPU lacks the
+// instructions, the kernel choice (rbd/network.h) excludes them, or the
+// layer is outside the kernel's path. The *_fast functions try them in turn
+// and fall back on the portable kernels. Integer arguments are those of
+// conv2d_i8 / dense_i8, float ones those of conv2d_f32 / dense_f32.
+//
+// x86-64 CPU features (x86_cpu.cpp): found once with CPUID and XGETBV
+// (the instructions and the operating system's saving of their registers),
+// whatever the kernel choice; 0 on other targets.
+constexpr unsigned kX86Avx2 = 1u;        // AVX2
+constexpr unsigned kX86Avx512F = 2u;     // AVX2 and AVX-512F
+constexpr unsigned kX86Avx512Int8 = 4u;  // and AVX-512 VL, BW, DQ, VNNI, VBMI (x86_avx512.cpp)
+unsigned x86_cpu_features() noexcept;
+// x86-64 with AVX2 (x86_avx2.cpp), int8.
+bool conv2d_i8_avx2(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
+                    const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
+                    std::int32_t zp_out, std::int8_t* out) noexcept;
+bool dense_i8_avx2(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,
+                   const std::int8_t* w, const std::int32_t* b, const std::int32_t* multiplier,
+                   const std::uint8_t* shift, std::int32_t zp_out, std::int8_t* out) noexcept;
+// x86-64 float32 with AVX-512F, or AVX2 without it (x86_f32.cpp).
+bool conv2d_f32_x86(const Conv2dGeometry& g, const float* in, const float* w, const float* b, float* out) noexcept;
+bool dense_f32_x86(std::uint32_t n_in, std::uint32_t n_out, const float* in, const float* w, const float* b,
+                   float* out) noexcept;
+bool elu_f32_x86(float alpha, std::uint32_t n, float* x) noexcept;
+// aarch64 with Advanced SIMD (arm_neon.cpp): int8 (with the dot-product
+// instructions where the CPU has them) and float32.
+bool conv2d_i8_neon(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
+                    const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
+                    std::int32_t zp_out, std::int8_t* out) noexcept;
+bool dense_i8_neon(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,
+                   const std::int8_t* w, const std::int32_t* b, const std::int32_t* multiplier,
+                   const std::uint8_t* shift, std::int32_t zp_out, std::int8_t* out) noexcept;
+bool conv2d_f32_neon(const Conv2dGeometry& g, const float* in, const float* w, const float* b, float* out) noexcept;
+bool dense_f32_neon(std::uint32_t n_in, std::uint32_t n_out, const float* in, const float* w, const float* b,
+                    float* out) noexcept;
+bool elu_f32_neon(float alpha, std::uint32_t n, float* x) noexcept;
+// Arm M-profile with the DSP extension, Cortex-M4/M7 (arm_dsp.cpp), int8.
+bool conv2d_i8_dsp(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
+                   const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
+                   std::int32_t zp_out, std::int8_t* out) noexcept;
+bool dense_i8_dsp(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,
+                  const std::int8_t* w, const std::int32_t* b, const std::int32_t* multiplier,
+                  const std::uint8_t* shift, std::int32_t zp_out, std::int8_t* out) noexcept;
+// The float32 kernels the network runs: the CPU family's kernel where one
+// applies, the portable one otherwise (fast_f32.cpp).
+void dense_f32_fast(std::uint32_t n_in, std::uint32_t n_out, const float* in, const float* w, const float* b,
+                    float* out) noexcept;
+void activation_f32_fast(schema::ActivationKind kind, float alpha, std::uint32_t n, float* x) noexcept;
+
 // ---- any element type ----
 template <typename T>
 void maxpool2d(std::uint32_t channels, std::uint32_t in_h, std::uint32_t in_w, std::uint32_t size, std::uint32_t stride,

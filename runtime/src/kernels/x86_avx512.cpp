@@ -39,10 +39,7 @@
 #include "rbd/network.h"
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#include <cpuid.h>
 #include <immintrin.h>
-
-#include <atomic>
 #endif
 
 namespace rbd {
@@ -71,28 +68,6 @@ constexpr std::uint32_t kMaxQuadWords = 4608;   // the quads of one layer: 18 Ki
 constexpr std::uint32_t kGroup = 4;             // output channels per pass over the quads
 constexpr std::uint32_t kGroupWords = 256;      // accumulators per output channel: 4 x 1 KiB
 constexpr std::uint32_t kMaxWeightQuads = 288;  // quads per output channel (c4 x K x K): 4 x 1152 bytes
-
-constexpr bool bit(unsigned value, unsigned index) noexcept { return ((value >> index) & 1u) != 0u; }
-
-__attribute__((target("xsave"))) bool os_saves_avx512_state() noexcept {
-  // SSE, AVX, opmask and both halves of the ZMM state (XCR0 bits 1, 2, 5, 6, 7).
-  return (_xgetbv(0) & 0xE6u) == 0xE6u;
-}
-
-bool detect() noexcept {
-  unsigned a = 0;
-  unsigned b = 0;
-  unsigned c = 0;
-  unsigned d = 0;
-  if (__get_cpuid(1, &a, &b, &c, &d) == 0 || !bit(c, 27)) {  // OSXSAVE: xgetbv usable
-    return false;
-  }
-  if (!os_saves_avx512_state() || __get_cpuid_count(7, 0, &a, &b, &c, &d) == 0) {
-    return false;
-  }
-  // EBX: AVX2 5, AVX512F 16, DQ 17, BW 30, VL 31; ECX: VBMI 1, VNNI 11.
-  return bit(b, 5) && bit(b, 16) && bit(b, 17) && bit(b, 30) && bit(b, 31) && bit(c, 1) && bit(c, 11);
-}
 
 struct Padded {
   std::uint32_t height, width;  // of the padded input
@@ -339,18 +314,7 @@ RBD_AVX512_TARGET void offset_inputs(std::uint32_t n, const std::int8_t* in, std
 }  // namespace
 
 bool avx512_available() noexcept {
-  // 0: not yet known, 1: absent, 2: present. Constant-initialised (no guard);
-  // relaxed, since every thread that detects finds the same answer.
-  static std::atomic<int> state{0};
-  if (kernel_choice() == KernelChoice::kPortable) {
-    return false;
-  }
-  int known = state.load(std::memory_order_relaxed);
-  if (known == 0) {
-    known = detect() ? 2 : 1;
-    state.store(known, std::memory_order_relaxed);
-  }
-  return known == 2;
+  return kernel_choice() == KernelChoice::kAuto && (x86_cpu_features() & kX86Avx512Int8) != 0u;
 }
 
 RBD_AVX512_TARGET bool conv2d_i8_avx512(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in,
