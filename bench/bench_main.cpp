@@ -468,9 +468,9 @@ std::string table_ratio(double a, double b) {
 }
 
 // RBD_KERNELS=portable: the runtime's portable kernels only; no-avx512: the
-// kernels an x86-64 CPU without AVX-512 runs (AVX2). Every choice gives the
-// same bits (rbd::set_kernel_choice); anything else but unset or "auto" is
-// refused.
+// kernels an x86-64 CPU without AVX-512 runs (AVX2, with AVX-VNNI where the
+// CPU has it); avx2: AVX2 alone. Every choice gives the same bits
+// (rbd::set_kernel_choice); anything else but unset or "auto" is refused.
 void apply_kernel_choice_from_environment() {
   const char* v = std::getenv("RBD_KERNELS");
   const std::string choice = v == nullptr ? "auto" : v;
@@ -478,10 +478,12 @@ void apply_kernel_choice_from_environment() {
     rbd::set_kernel_choice(rbd::KernelChoice::kPortable);
   } else if (choice == "no-avx512") {
     rbd::set_kernel_choice(rbd::KernelChoice::kNoAvx512);
+  } else if (choice == "avx2") {
+    rbd::set_kernel_choice(rbd::KernelChoice::kAvx2);
   } else if (choice != "auto") {
-    throw std::runtime_error("RBD_KERNELS=" + choice + ": auto, no-avx512 or portable");
+    throw std::runtime_error("RBD_KERNELS=" + choice + ": auto, no-avx512, avx2 or portable");
   }
-  std::printf("runtime kernels: %s (RBD_KERNELS=auto|no-avx512|portable)\n", choice.c_str());
+  std::printf("runtime kernels: %s (RBD_KERNELS=auto|no-avx512|avx2|portable)\n", choice.c_str());
 }
 
 }  // namespace

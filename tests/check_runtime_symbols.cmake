@@ -29,8 +29,10 @@ set(allowed_in_image
   # Our code: the runtime, the golden checks, the board layer and the
   # application (C++ namespaces rbd, rbd_golden, rbd_board, rbd_firmware and
   # the anonymous namespaces of their files: nothing else in the image is
-  # C++), the firmware's entry point, and its extern "C" startup symbols.
-  "^_ZN?K?(3rbd|10rbd_golden|9rbd_board|12rbd_firmware|12_GLOBAL__N_1)"
+  # C++), with the function-local statics of their functions (_ZZ: the
+  # kernel choice's state), the firmware's entry point, and its extern "C"
+  # startup symbols.
+  "^_ZZ?N?K?(3rbd|10rbd_golden|9rbd_board|12rbd_firmware|12_GLOBAL__N_1)"
   "^_Z17rbd_firmware_mainv$"
   "^rbd_(reset_handler|fault_handler|vector_table)$"
   # FlatBuffers' header-only reader and Verifier (the model loader), and the

@@ -28,9 +28,14 @@ set_source_files_properties(app/model_data.S PROPERTIES
   OBJECT_DEPENDS "${golden_dir}/models/test.int8.rbdm;${golden_dir}/frames/frame0.rgb;${golden_dir}/frames/frame1.rgb")
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${golden_dir}/expected/test.int8.30.fnv)
 
+# The kernel self-check (app/kernel_check.cpp) calls the runtime's internal
+# kernel interface (runtime/src/kernels/reference.h).
+set_source_files_properties(app/kernel_check.cpp PROPERTIES INCLUDE_DIRECTORIES ${PROJECT_SOURCE_DIR}/runtime/src)
+
 function(rbd_firmware_image name)
   add_executable(${name}
     app/main.cpp
+    app/kernel_check.cpp
     app/model_check.cpp
     app/model_data.S
     ${board_dir}/startup.cpp
@@ -41,7 +46,7 @@ function(rbd_firmware_image name)
   target_compile_definitions(${name} PRIVATE RBD_FIRMWARE_TARGET="${RBD_FIRMWARE_TARGET_NAME}"
                              RBD_MODEL_DUMP_FNV=${model_dump_fnv}ull ${ARGN})
   target_compile_options(${name} PRIVATE "$<$<COMPILE_LANGUAGE:CXX>:${RBD_FLIGHT_COMPILE_OPTIONS};-fno-threadsafe-statics>")
-  target_link_libraries(${name} PRIVATE rbd::runtime)
+  target_link_libraries(${name} PRIVATE rbd::runtime rbd::schema)
   # No C library start-up files and no default libraries: only what is named
   # here is linked, and the symbol check says which parts of it may be used.
   target_link_options(${name} PRIVATE
@@ -53,6 +58,12 @@ endfunction()
 
 rbd_firmware_image(rbd-golden-firmware)
 rbd_firmware_image(rbd-golden-firmware-mismatch RBD_FIRMWARE_EXPECT_MISMATCH)
+# Executed-instruction counts of the int8 encoder and decoder (not timings):
+# not built by default and not a test; `cmake --build <dir> --target
+# instruction-counts` builds it and runs it under QEMU with -icount shift=0
+# (docs/arm-kernels.md).
+rbd_firmware_image(rbd-golden-firmware-count RBD_FIRMWARE_COUNT)
+set_target_properties(rbd-golden-firmware-count PROPERTIES EXCLUDE_FROM_ALL ON)
 
 if(RBD_BUILD_TESTS)
   find_program(RBD_QEMU_SYSTEM_ARM qemu-system-arm REQUIRED)
@@ -73,6 +84,10 @@ if(RBD_BUILD_TESTS)
     COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DELF=$<TARGET_FILE:rbd-golden-firmware>
             -P ${PROJECT_SOURCE_DIR}/tests/check_runtime_symbols.cmake)
   set_tests_properties(firmware_symbols_${RBD_QEMU_CPU} PROPERTIES LABELS unit)
+  add_custom_target(instruction-counts
+    COMMAND ${RBD_QEMU_SYSTEM_ARM} ${qemu_args} -icount shift=0 -kernel $<TARGET_FILE:rbd-golden-firmware-count>
+    DEPENDS rbd-golden-firmware-count
+    VERBATIM)
 endif()
 
 # `./rbd footprint`: text/data/bss of the image and of the runtime.

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "kernels/reference.h"
+#include "rbd/network.h"
 
 namespace {
 
@@ -70,15 +71,24 @@ std::vector<std::int8_t> run(const Layer& L, bool fast) {
   return out;
 }
 
-// The AVX-512 kernel's output, or an empty vector when it declines the
+using ConvI8 = bool (*)(const Conv2dGeometry&, const std::int8_t*, std::int32_t, const std::int8_t*,
+                        const std::int32_t*, const std::int32_t*, const std::uint8_t*, std::int32_t,
+                        std::int8_t*) noexcept;
+
+// An optional kernel's output, or an empty vector when it declines the
 // layer (other CPU or target, stride, size).
-std::vector<std::int8_t> run_avx512(const Layer& L) {
+std::vector<std::int8_t> run_optional(const Layer& L, ConvI8 kernel) {
   std::vector<std::int8_t> out(static_cast<std::size_t>(L.g.out_channels) * L.g.out_height * L.g.out_width, 0x55);
-  if (!rbd::kernels::conv2d_i8_avx512(L.g, L.in.data(), L.zp_in, L.w.data(), L.b.data(), L.multiplier.data(),
-                                    L.shift.data(), L.zp_out, out.data())) {
+  if (!kernel(L.g, L.in.data(), L.zp_in, L.w.data(), L.b.data(), L.multiplier.data(), L.shift.data(), L.zp_out,
+              out.data())) {
     out.clear();
   }
   return out;
+}
+
+bool avx2_available() {
+  return (rbd::kernels::x86_cpu_features() & rbd::kernels::kX86Avx2) != 0u &&
+         rbd::kernel_choice() != rbd::KernelChoice::kPortable;
 }
 
 TEST(FastConvI8, MatchesTheReferenceOnRandomLayers) {
@@ -128,32 +138,33 @@ TEST(FastConvI8, WideInputsTakeTheOtherPaths) {
   }
 }
 
-// The AVX-512 kernels run where the CPU has AVX-512 with VNNI and VBMI (the reference
-// machine does); elsewhere these tests check that it declines every layer.
-TEST(Avx512ConvI8, MatchesTheReferenceOnRandomLayers) {
+// The AVX-512 kernels run where the CPU has AVX-512 with VNNI and VBMI (the
+// reference machine does), the AVX2 ones where it has AVX2; elsewhere these
+// tests check that they decline every layer.
+void check_random_layers(ConvI8 kernel, bool available, const char* name) {
   std::mt19937 rng(2027);
   int taken = 0;
   for (int trial = 0; trial < 400; ++trial) {
     std::uniform_int_distribution<std::uint32_t> ch(1, 40), k(1, 4), pad(0, 2), size(1, 34);
-    const std::uint32_t kk = trial % 25 == 0 ? 5u : k(rng), p = pad(rng);  // 5 x 5 kernels go elsewhere
+    const std::uint32_t kk = trial % 25 == 0 ? 5u : k(rng), p = pad(rng);
     const std::uint32_t h = std::max(size(rng), kk), w = std::max(size(rng), kk);
     const Layer L = random_layer(rng, ch(rng), h, w, ch(rng), kk, trial % 10 == 0 ? 2u : 1u, p, trial % 5 == 0);
-    const std::vector<std::int8_t> fast512 = run_avx512(L);
-    if (fast512.empty()) {
+    const std::vector<std::int8_t> fast = run_optional(L, kernel);
+    if (fast.empty()) {
       continue;
     }
     ++taken;
-    ASSERT_EQ(fast512, run(L, false)) << "layer " << trial << ": " << L.g.in_channels << "x" << h << "x" << w << " -> "
-                                   << L.g.out_channels << ", kernel " << kk << ", padding " << p;
+    ASSERT_EQ(fast, run(L, false)) << name << ", layer " << trial << ": " << L.g.in_channels << "x" << h << "x" << w
+                                   << " -> " << L.g.out_channels << ", kernel " << kk << ", padding " << p;
   }
-  if (rbd::kernels::avx512_available()) {
-    EXPECT_GT(taken, 250) << "the AVX-512 path should take most of these layers";
+  if (available) {
+    EXPECT_GT(taken, 250) << "the " << name << " path should take most of these layers";
   } else {
-    EXPECT_EQ(taken, 0);
+    EXPECT_EQ(taken, 0) << name;
   }
 }
 
-TEST(Avx512ConvI8, MatchesTheReferenceOnThePaperLayersAndDeclinesStrides) {
+void check_paper_layers(ConvI8 kernel, bool available, const char* name) {
   struct Shape {
     std::uint32_t c_in, h, w, c_out, pad;
   };
@@ -163,17 +174,42 @@ TEST(Avx512ConvI8, MatchesTheReferenceOnThePaperLayersAndDeclinesStrides) {
   for (const Shape& s : shapes) {
     for (bool extreme : {false, true}) {
       const Layer L = random_layer(rng, s.c_in, s.h, s.w, s.c_out, 3, 1, s.pad, extreme);
-      const std::vector<std::int8_t> fast512 = run_avx512(L);
-      EXPECT_EQ(fast512.empty(), !rbd::kernels::avx512_available()) << s.c_in << "x" << s.h << "x" << s.w;
-      if (!fast512.empty()) {
-        EXPECT_EQ(fast512, run(L, false)) << s.c_in << "x" << s.h << "x" << s.w << " pad " << s.pad
-                                        << (extreme ? " extreme" : "");
+      const std::vector<std::int8_t> fast = run_optional(L, kernel);
+      EXPECT_EQ(fast.empty(), !available) << name << ": " << s.c_in << "x" << s.h << "x" << s.w;
+      if (!fast.empty()) {
+        EXPECT_EQ(fast, run(L, false)) << name << ": " << s.c_in << "x" << s.h << "x" << s.w << " pad " << s.pad
+                                       << (extreme ? " extreme" : "");
       }
     }
   }
   // Stride 2 and a layer larger than the kernel's stack buffers go elsewhere.
-  EXPECT_TRUE(run_avx512(random_layer(rng, 4, 12, 12, 4, 3, 2, 0, false)).empty());
-  EXPECT_TRUE(run_avx512(random_layer(rng, 64, 24, 24, 4, 3, 1, 0, false)).empty());
+  EXPECT_TRUE(run_optional(random_layer(rng, 4, 12, 12, 4, 3, 2, 0, false), kernel).empty()) << name;
+  EXPECT_TRUE(run_optional(random_layer(rng, 64, 24, 24, 4, 3, 1, 0, false), kernel).empty()) << name;
+}
+
+TEST(Avx512ConvI8, MatchesTheReferenceOnRandomLayers) {
+  check_random_layers(&rbd::kernels::conv2d_i8_avx512, rbd::kernels::avx512_available(), "AVX-512");
+}
+
+TEST(Avx512ConvI8, MatchesTheReferenceOnThePaperLayersAndDeclinesStrides) {
+  check_paper_layers(&rbd::kernels::conv2d_i8_avx512, rbd::kernels::avx512_available(), "AVX-512");
+}
+
+TEST(Avx2ConvI8, MatchesTheReferenceOnRandomLayers) {
+  check_random_layers(&rbd::kernels::conv2d_i8_avx2, avx2_available(), "AVX2");
+}
+
+TEST(Avx2ConvI8, MatchesTheReferenceOnThePaperLayersAndDeclinesStrides) {
+  check_paper_layers(&rbd::kernels::conv2d_i8_avx2, avx2_available(), "AVX2");
+}
+
+// Where the CPU has AVX-VNNI the tests above run its byte dot products;
+// KernelChoice::kAvx2 asks for the 16-bit multiplies of plain AVX2.
+TEST(Avx2ConvI8, WithoutAvxVnniMatchesTheReference) {
+  rbd::set_kernel_choice(rbd::KernelChoice::kAvx2);
+  check_random_layers(&rbd::kernels::conv2d_i8_avx2, avx2_available(), "AVX2 without AVX-VNNI");
+  check_paper_layers(&rbd::kernels::conv2d_i8_avx2, avx2_available(), "AVX2 without AVX-VNNI");
+  rbd::set_kernel_choice(rbd::KernelChoice::kAuto);
 }
 
 // Dense layers (both outputs) and activation tables, against the reference.
@@ -182,7 +218,8 @@ TEST(Avx512DenseI8, MatchesTheReference) {
   std::uniform_int_distribution<int> i8(-128, 127), w8(-127, 127);
   std::uniform_real_distribution<float> scale(1e-4f, 1.0f);
   int taken = 0;
-  for (std::uint32_t n_in : {1u, 5u, 63u, 64u, 65u, 84u, 120u, 512u, 1024u, 1025u}) {
+  int taken2 = 0;
+  for (std::uint32_t n_in : {1u, 5u, 15u, 16u, 17u, 63u, 64u, 65u, 84u, 120u, 512u, 1024u, 1025u}) {
     for (bool extreme : {false, true}) {
       const std::uint32_t n_out = 1 + n_in % 13;
       std::vector<std::int8_t> in(n_in), w(static_cast<std::size_t>(n_in) * n_out);
@@ -205,6 +242,14 @@ TEST(Avx512DenseI8, MatchesTheReference) {
       rbd::kernels::dense_i8(n_in, n_out, in.data(), zp_in, w.data(), b.data(), multiplier.data(), shift.data(),
                              zp_out, ref.data());
       rbd::kernels::dense_i8_to_f32(n_in, n_out, in.data(), zp_in, w.data(), b.data(), sc.data(), ref_f.data());
+      std::vector<std::int8_t> got2(n_out, 0x55);
+      const bool a2 = rbd::kernels::dense_i8_avx2(n_in, n_out, in.data(), zp_in, w.data(), b.data(),
+                                                  multiplier.data(), shift.data(), zp_out, got2.data());
+      EXPECT_EQ(a2, avx2_available() && n_in <= 1024u) << n_in << " inputs";
+      if (a2) {
+        ++taken2;
+        EXPECT_EQ(got2, ref) << "AVX2, " << n_in << " inputs" << (extreme ? ", extreme" : "");
+      }
       const bool a = rbd::kernels::dense_i8_avx512(n_in, n_out, in.data(), zp_in, w.data(), b.data(),
                                                    multiplier.data(), shift.data(), zp_out, got.data());
       const bool f = rbd::kernels::dense_i8_to_f32_avx512(n_in, n_out, in.data(), zp_in, w.data(), b.data(),
@@ -218,7 +263,8 @@ TEST(Avx512DenseI8, MatchesTheReference) {
       }
     }
   }
-  EXPECT_EQ(taken, rbd::kernels::avx512_available() ? 18 : 0);
+  EXPECT_EQ(taken, rbd::kernels::avx512_available() ? 24 : 0);
+  EXPECT_EQ(taken2, avx2_available() ? 24 : 0);
 }
 
 TEST(Avx512LookupI8, MatchesTheReference) {
@@ -226,7 +272,7 @@ TEST(Avx512LookupI8, MatchesTheReference) {
   std::uniform_int_distribution<int> i8(-128, 127);
   std::vector<std::int8_t> table(256);
   for (auto& v : table) v = static_cast<std::int8_t>(i8(rng));
-  for (std::uint32_t n : {1u, 63u, 64u, 65u, 256u, 10816u}) {
+  for (std::uint32_t n : {1u, 31u, 32u, 33u, 63u, 64u, 65u, 256u, 10816u}) {
     std::vector<std::int8_t> x(n + 64);  // the bytes past n must not change
     for (std::uint32_t i = 0; i < x.size(); ++i) x[i] = static_cast<std::int8_t>(i < 256 ? i - 128 : i8(rng));
     std::vector<std::int8_t> ref = x, got = x;
@@ -235,6 +281,12 @@ TEST(Avx512LookupI8, MatchesTheReference) {
     EXPECT_EQ(taken, rbd::kernels::avx512_available());
     if (taken) {
       EXPECT_EQ(got, ref) << n << " values";
+    }
+    std::vector<std::int8_t> got2 = x;
+    const bool taken2 = rbd::kernels::lookup_i8_avx2(n, table.data(), got2.data());
+    EXPECT_EQ(taken2, avx2_available());
+    if (taken2) {
+      EXPECT_EQ(got2, ref) << "AVX2, " << n << " values";
     }
   }
 }

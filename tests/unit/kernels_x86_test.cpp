@@ -124,12 +124,12 @@ TEST(X86ConvF32, TakesThePaperLayersAndDeclinesWhatItCannot) {
   }
 }
 
-// The kernel choice turns the kernels off: kNoAvx512 and kPortable decline.
+// The kernel choice turns the kernels off: kNoAvx512, kAvx2 and kPortable decline.
 TEST(X86ConvF32, KernelChoiceTurnsItOff) {
   std::mt19937 rng(7);
   const ConvF32 L = conv_layer(rng, 4, 10, 10, 4, 3, 1, false);
   std::vector<float> out(conv_reference(L).size());
-  for (rbd::KernelChoice choice : {rbd::KernelChoice::kNoAvx512, rbd::KernelChoice::kPortable}) {
+  for (rbd::KernelChoice choice : {rbd::KernelChoice::kNoAvx512, rbd::KernelChoice::kAvx2, rbd::KernelChoice::kPortable}) {
     rbd::set_kernel_choice(choice);
     EXPECT_FALSE(rbd::kernels::conv2d_f32_x86(L.g, L.in.data(), L.w.data(), L.b.data(), out.data()));
     EXPECT_FALSE(rbd::kernels::elu_f32_x86(1.0f, 16, out.data()));

@@ -269,9 +269,10 @@ TEST(Model, Int8KernelsMatchAnIndependentIntegerReference) {
   EXPECT_EQ(mismatches, 0);
 }
 
-// rbd::set_kernel_choice: the portable kernels give the automatic choice's
-// bits (the AVX-512 ones on a CPU that has them), int8 and float32, encoder
-// and decoder; the choice is process-wide and is restored.
+// rbd::set_kernel_choice: every choice (the portable kernels, AVX2 with and
+// without AVX-VNNI) gives the automatic choice's bits (the AVX-512 ones on
+// a CPU that has them), int8 and float32, encoder and decoder; the choice
+// is process-wide and is restored.
 TEST(Model, KernelChoiceGivesTheSameBits) {
   const ModelSpec spec = rbd_test::paper_size_spec(2);
   const std::string f32 = build_f32_model(spec);
@@ -281,19 +282,24 @@ TEST(Model, KernelChoiceGivesTheSameBits) {
   for (Loaded* m : {&i8, &fl}) {
     for (std::uint32_t k = 30; k < 34; ++k) {
       const std::vector<std::uint8_t> img = rbd_test::synthetic_frame(k);
-      rbd::Mat3 R_auto{}, R_portable{};
-      std::vector<std::uint8_t> dec_auto(img.size()), dec_portable(img.size());
+      rbd::Mat3 R_auto{};
+      std::vector<std::uint8_t> dec_auto(img.size());
       ASSERT_EQ(m->predictor.encode(img.data(), img.size(), &R_auto), rbd::Status::kOk);
       ASSERT_EQ(m->predictor.decode(R_auto, dec_auto.data(), dec_auto.size()), rbd::Status::kOk);
-      rbd::set_kernel_choice(rbd::KernelChoice::kPortable);
-      EXPECT_EQ(rbd::kernel_choice(), rbd::KernelChoice::kPortable);
-      const rbd::Status st = m->predictor.encode(img.data(), img.size(), &R_portable);
-      const rbd::Status sd = m->predictor.decode(R_auto, dec_portable.data(), dec_portable.size());
-      rbd::set_kernel_choice(rbd::KernelChoice::kAuto);
-      ASSERT_EQ(st, rbd::Status::kOk);
-      ASSERT_EQ(sd, rbd::Status::kOk);
-      EXPECT_EQ(std::memcmp(&R_auto, &R_portable, sizeof R_auto), 0) << k;
-      EXPECT_EQ(dec_auto, dec_portable) << k;
+      for (rbd::KernelChoice choice :
+           {rbd::KernelChoice::kPortable, rbd::KernelChoice::kNoAvx512, rbd::KernelChoice::kAvx2}) {
+        rbd::Mat3 R_other{};
+        std::vector<std::uint8_t> dec_other(img.size());
+        rbd::set_kernel_choice(choice);
+        EXPECT_EQ(rbd::kernel_choice(), choice);
+        const rbd::Status st = m->predictor.encode(img.data(), img.size(), &R_other);
+        const rbd::Status sd = m->predictor.decode(R_auto, dec_other.data(), dec_other.size());
+        rbd::set_kernel_choice(rbd::KernelChoice::kAuto);
+        ASSERT_EQ(st, rbd::Status::kOk);
+        ASSERT_EQ(sd, rbd::Status::kOk);
+        EXPECT_EQ(std::memcmp(&R_auto, &R_other, sizeof R_auto), 0) << k << ", choice " << static_cast<int>(choice);
+        EXPECT_EQ(dec_auto, dec_other) << k << ", choice " << static_cast<int>(choice);
+      }
     }
   }
 }

@@ -8,9 +8,13 @@
 // shares static memory with the runtime checks' workspace, which are done by
 // then.
 //
+// First of all, the kernel self-check (app/kernel_check.h): the int8 kernels
+// the target runs against the reference kernels, in the same static block.
+//
 // Memory: everything is static, there is no heap.
 #include <cstdint>
 
+#include "app/kernel_check.h"
 #include "app/model_check.h"
 #include "app/text_format.h"
 #include "board/board.h"
@@ -33,7 +37,7 @@ union SharedMemory {
   alignas(8) std::uint8_t arena[28 * 1024];
 };
 SharedMemory g_memory;
-constexpr int kCheckCount = rbd_golden::kRuntimeCheckCount + 1;
+constexpr int kCheckCount = rbd_golden::kRuntimeCheckCount + 2;
 rbd_golden::Check g_checks[kCheckCount];
 
 void write_line(const char* a, const char* b = "", const char* c = "", const char* d = "") noexcept {
@@ -66,14 +70,18 @@ void report(const rbd_golden::Check& check) noexcept {
 
 int rbd_firmware_main() noexcept {
   write_line("rbd golden checks on ", RBD_FIRMWARE_TARGET);
+  g_checks[kCheckCount - 1] = rbd_firmware::kernel_check(g_memory.arena, sizeof g_memory.arena);
   rbd_golden::Check (&runtime_checks)[rbd_golden::kRuntimeCheckCount] =
       *reinterpret_cast<rbd_golden::Check(*)[rbd_golden::kRuntimeCheckCount]>(&g_checks[0]);
   static_cast<void>(rbd_golden::run_runtime_checks(g_memory.workspace, runtime_checks));
-  g_checks[kCheckCount - 1] = {"int8 model prediction (30 states + images)", RBD_MODEL_DUMP_FNV,
+  g_checks[kCheckCount - 2] = {"int8 model prediction (30 states + images)", RBD_MODEL_DUMP_FNV,
                                rbd_firmware::model_prediction_hash(g_memory.arena, sizeof g_memory.arena)};
 #ifdef RBD_FIRMWARE_EXPECT_MISMATCH
   // The image that proves a mismatch fails the run (CTest expects it to).
   g_checks[0].expected ^= 1u;
+#endif
+#ifdef RBD_FIRMWARE_COUNT
+  rbd_firmware::report_instruction_counts();
 #endif
   int failed = 0;
   for (const rbd_golden::Check& check : g_checks) {

@@ -19,4 +19,13 @@ inline constexpr std::uint32_t kModelCheckStates = 30;
 // runtime checks' workspace, which are done by then.
 rbd_golden::Outcome model_prediction_hash(std::uint8_t* arena, std::size_t arena_bytes) noexcept;
 
+#ifdef RBD_FIRMWARE_COUNT
+// The counting image only (rbd-golden-firmware-count, run under QEMU with
+// -icount shift=0): after model_prediction_hash, one encode of frame 0 and
+// one decode, with the automatic kernel choice and then with the portable
+// kernels, timed by the MPS2 CMSDK timer 0; prints the ticks of each and of
+// a calibration loop of 2,000,000 instructions.
+void report_instruction_counts() noexcept;
+#endif
+
 }  // namespace rbd_firmware

@@ -19,14 +19,18 @@ using LayerObserver = void (*)(void* context, std::uint32_t layer, const void* o
 // same bits (the optional kernels are checked against the reference ones on
 // every target): the choice is for measuring, and for applications that
 // must not use a CPU extension.
-//   kAuto:      the CPU's fastest (x86-64: AVX-512 VNNI, else AVX2; aarch64:
-//               NEON, with the dot-product instructions where the CPU has
-//               them; Cortex-M4/M7: the DSP extension's dual 16-bit MACs).
+//   kAuto:      the CPU's fastest (x86-64: AVX-512 VNNI, else AVX2 with
+//               AVX-VNNI's byte dot products where the CPU has them;
+//               aarch64: NEON, with the dot-product instructions where the
+//               CPU has them; Cortex-M4/M7: the DSP extension's dual 16-bit
+//               MACs).
 //   kNoAvx512:  as kAuto, but never the AVX-512 kernels: what an x86-64 CPU
-//               with AVX2 and without AVX-512 runs (elsewhere the same as kAuto).
+//               with AVX2 and AVX-VNNI and without AVX-512 runs.
+//   kAvx2:      nor AVX-VNNI: what an x86-64 CPU with AVX2 alone runs.
 //   kPortable:  the portable kernels only (plain C++, no CPU extension).
-// rbd-bench takes it from RBD_KERNELS=auto|no-avx512|portable.
-enum class KernelChoice : std::uint8_t { kAuto = 0, kPortable = 1, kNoAvx512 = 2 };
+// kNoAvx512 and kAvx2 are kAuto on other targets. rbd-bench takes the
+// choice from RBD_KERNELS=auto|no-avx512|avx2|portable.
+enum class KernelChoice : std::uint8_t { kAuto = 0, kPortable = 1, kNoAvx512 = 2, kAvx2 = 3 };
 void set_kernel_choice(KernelChoice choice) noexcept;
 KernelChoice kernel_choice() noexcept;
 

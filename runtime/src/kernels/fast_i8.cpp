@@ -210,7 +210,7 @@ void dense_i8_to_f32_fast(std::uint32_t n_in, std::uint32_t n_out, const std::in
 }
 
 void lookup_i8_fast(std::uint32_t n, const std::int8_t* table, std::int8_t* x) noexcept {
-  if (!lookup_i8_avx512(n, table, x)) {
+  if (!lookup_i8_avx512(n, table, x) && !lookup_i8_avx2(n, table, x)) {
     lookup_i8(n, table, x);
   }
 }

@@ -131,15 +131,18 @@ void lookup_i8(std::uint32_t n, const std::int8_t* table, std::int8_t* x) noexce
 constexpr unsigned kX86Avx2 = 1u;        // AVX2
 constexpr unsigned kX86Avx512F = 2u;     // AVX2 and AVX-512F
 constexpr unsigned kX86Avx512Int8 = 4u;  // and AVX-512 VL, BW, DQ, VNNI, VBMI (x86_avx512.cpp)
+constexpr unsigned kX86AvxVnni = 8u;     // AVX2 and AVX-VNNI (the VEX-encoded byte dot products)
 unsigned x86_cpu_features() noexcept;
-// x86-64 with AVX2 (x86_avx2.cpp), int8.
+// x86-64 with AVX2 (x86_avx2.cpp), int8: the convolution with AVX-VNNI's
+// byte dot products where the CPU has them and the choice allows.
 bool conv2d_i8_avx2(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in, const std::int8_t* w,
                     const std::int32_t* b, const std::int32_t* multiplier, const std::uint8_t* shift,
                     std::int32_t zp_out, std::int8_t* out) noexcept;
 bool dense_i8_avx2(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* in, std::int32_t zp_in,
                    const std::int8_t* w, const std::int32_t* b, const std::int32_t* multiplier,
                    const std::uint8_t* shift, std::int32_t zp_out, std::int8_t* out) noexcept;
-// x86-64 float32 with AVX-512F, or AVX2 without it (x86_f32.cpp).
+bool lookup_i8_avx2(std::uint32_t n, const std::int8_t* table, std::int8_t* x) noexcept;
+// x86-64 float32 with AVX-512F (x86_f32.cpp).
 bool conv2d_f32_x86(const Conv2dGeometry& g, const float* in, const float* w, const float* b, float* out) noexcept;
 bool dense_f32_x86(std::uint32_t n_in, std::uint32_t n_out, const float* in, const float* w, const float* b,
                    float* out) noexcept;

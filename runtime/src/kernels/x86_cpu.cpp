@@ -40,6 +40,14 @@ unsigned detect() noexcept {
   // EBX: AVX2 5, AVX512F 16, DQ 17, BW 30, VL 31; ECX: VBMI 1, VNNI 11.
   if (bit(b, 5)) {
     features |= kX86Avx2;
+    // Leaf 7 sub-leaf 1 (EAX of sub-leaf 0: the last sub-leaf), EAX bit 4: AVX-VNNI.
+    unsigned a1 = 0;
+    unsigned b1 = 0;
+    unsigned c1 = 0;
+    unsigned d1 = 0;
+    if (a >= 1u && __get_cpuid_count(7, 1, &a1, &b1, &c1, &d1) != 0 && bit(a1, 4)) {
+      features |= kX86AvxVnni;
+    }
   }
   if (os_avx512 && bit(b, 5) && bit(b, 16)) {
     features |= kX86Avx512F;

@@ -93,11 +93,27 @@ struct Tile {
   __mmask16 mask[kMaxTaps][kVectors]; // lanes that compute the tap (padded layers)
 };
 
+// Sets the lane's bit in the masks of the taps (ky, kx) of output (y, x)
+// that lie inside the image.
+void mark_lane(const Conv2dGeometry& g, std::uint32_t y, std::uint32_t x, std::uint32_t lane, Tile& t) noexcept {
+  const std::uint32_t K = g.kernel;
+  const std::uint32_t P = g.padding;
+  const auto bit = static_cast<__mmask16>(1u << (lane % kLanes));
+  for (std::uint32_t ky = 0; ky < K; ++ky) {
+    const bool row_inside = y + ky >= P && y + ky - P < g.in_height;
+    for (std::uint32_t kx = 0; row_inside && kx < K; ++kx) {
+      if (x + kx >= P && x + kx - P < g.in_width) {
+        __mmask16& m = t.mask[ky * K + kx][lane / kLanes];
+        m = static_cast<__mmask16>(m | bit);
+      }
+    }
+  }
+}
+
 // Which lanes compute tap (ky, kx): output inside the plane, and the tap
 // inside the image (the reference's tests on iy and ix).
 void build_masks(const Conv2dGeometry& g, std::uint32_t S, Tile& t) noexcept {
   const std::uint32_t K = g.kernel;
-  const std::uint32_t P = g.padding;
   for (std::uint32_t tap = 0; tap < K * K; ++tap) {
     for (std::uint32_t v = 0; v < kVectors; ++v) {
       t.mask[tap][v] = 0;
@@ -107,15 +123,7 @@ void build_masks(const Conv2dGeometry& g, std::uint32_t S, Tile& t) noexcept {
   std::uint32_t x = t.q0 % S;
   for (std::uint32_t lane = 0; lane < t.lanes; ++lane) {
     if (y < g.out_height && x < g.out_width) {
-      const auto bit = static_cast<__mmask16>(1u << (lane % kLanes));
-      for (std::uint32_t ky = 0; ky < K; ++ky) {
-        const bool row_inside = y + ky >= P && y + ky - P < g.in_height;
-        for (std::uint32_t kx = 0; row_inside && kx < K; ++kx) {
-          if (x + kx >= P && x + kx - P < g.in_width) {
-            t.mask[ky * K + kx][lane / kLanes] = static_cast<__mmask16>(t.mask[ky * K + kx][lane / kLanes] | bit);
-          }
-        }
-      }
+      mark_lane(g, y, x, lane, t);
     }
     x = x + 1u == S ? 0u : x + 1u;
     y = x == 0u ? y + 1u : y;
@@ -154,6 +162,26 @@ struct Group {
   float bias[kGroup];
 };
 
+// One tap for the 4 x V accumulators: a[j][v] += w_j * x[v], lanes masked
+// (kMasked) or all.
+template <bool kMasked, std::uint32_t V>
+RBD_AVX512F_TARGET inline __attribute__((always_inline)) void add_tap(const float* s, const __mmask16* mask,
+                                                                     const Group& grp, std::size_t k,
+                                                                     __m512 (&a)[kGroup][V]) noexcept {
+  __m512 x[V];
+  for (std::uint32_t v = 0; v < V; ++v) {
+    x[v] = kMasked ? _mm512_maskz_loadu_ps(mask[v], s + std::size_t{kLanes} * v)
+                   : _mm512_loadu_ps(s + std::size_t{kLanes} * v);
+  }
+  for (std::uint32_t j = 0; j < kGroup; ++j) {
+    const __m512 wv = _mm512_set1_ps(grp.w[j][k]);
+    for (std::uint32_t v = 0; v < V; ++v) {
+      a[j][v] = kMasked ? _mm512_mask_add_ps(a[j][v], mask[v], a[j][v], _mm512_mul_ps(wv, x[v]))
+                        : _mm512_add_ps(a[j][v], _mm512_mul_ps(wv, x[v]));
+    }
+  }
+}
+
 // The 4 x V accumulators of one group over one tile, kept in registers over
 // every tap (c, ky, kx) in the reference's order, then stored to sums[j].
 // Masked: padded layers (a skipped tap keeps the lane's sum). Unmasked: an
@@ -173,19 +201,7 @@ RBD_AVX512F_TARGET void accumulate(const Conv2dGeometry& g, const Tile& t, const
     const float* base = t.src + t.channel_stride * c;
     const std::size_t wc = static_cast<std::size_t>(c) * KK;
     for (std::uint32_t tap = 0; tap < KK; ++tap) {
-      const float* s = base + t.offset[tap];
-      __m512 x[V];
-      for (std::uint32_t v = 0; v < V; ++v) {
-        x[v] = kMasked ? _mm512_maskz_loadu_ps(t.mask[tap][v], s + static_cast<std::size_t>(kLanes) * v)
-                       : _mm512_loadu_ps(s + static_cast<std::size_t>(kLanes) * v);
-      }
-      for (std::uint32_t j = 0; j < kGroup; ++j) {
-        const __m512 wv = _mm512_set1_ps(grp.w[j][wc + tap]);
-        for (std::uint32_t v = 0; v < V; ++v) {
-          a[j][v] = kMasked ? _mm512_mask_add_ps(a[j][v], t.mask[tap][v], a[j][v], _mm512_mul_ps(wv, x[v]))
-                            : _mm512_add_ps(a[j][v], _mm512_mul_ps(wv, x[v]));
-        }
-      }
+      add_tap<kMasked, V>(base + t.offset[tap], t.mask[tap], grp, wc + tap, a);
     }
   }
   for (std::uint32_t j = 0; j < kGroup; ++j) {
@@ -309,14 +325,15 @@ RBD_AVX512F_TARGET void load_transposed(const float* block, std::uint32_t stride
   }
   __m512 u[kLanes];  // u[4k + m], lane L: rows 4k .. 4k+3 at column 4L + m
   for (std::uint32_t k = 0; k < 4u; ++k) {
-    const __m512d lo = _mm512_castps_pd(t[4u * k]);
-    const __m512d hi = _mm512_castps_pd(t[4u * k + 2u]);
-    const __m512d lo1 = _mm512_castps_pd(t[4u * k + 1u]);
-    const __m512d hi1 = _mm512_castps_pd(t[4u * k + 3u]);
-    u[4u * k] = _mm512_castpd_ps(_mm512_unpacklo_pd(lo, hi));
-    u[4u * k + 1u] = _mm512_castpd_ps(_mm512_unpackhi_pd(lo, hi));
-    u[4u * k + 2u] = _mm512_castpd_ps(_mm512_unpacklo_pd(lo1, hi1));
-    u[4u * k + 3u] = _mm512_castpd_ps(_mm512_unpackhi_pd(lo1, hi1));
+    const std::size_t q = std::size_t{4} * k;
+    const __m512d lo = _mm512_castps_pd(t[q]);
+    const __m512d hi = _mm512_castps_pd(t[q + 2u]);
+    const __m512d lo1 = _mm512_castps_pd(t[q + 1u]);
+    const __m512d hi1 = _mm512_castps_pd(t[q + 3u]);
+    u[q] = _mm512_castpd_ps(_mm512_unpacklo_pd(lo, hi));
+    u[q + 1u] = _mm512_castpd_ps(_mm512_unpackhi_pd(lo, hi));
+    u[q + 2u] = _mm512_castpd_ps(_mm512_unpacklo_pd(lo1, hi1));
+    u[q + 3u] = _mm512_castpd_ps(_mm512_unpackhi_pd(lo1, hi1));
   }
   for (std::uint32_t m4 = 0; m4 < 4u; ++m4) {  // columns 4L + m4
     const __m512 p0 = _mm512_shuffle_f32x4(u[m4], u[4u + m4], 0x44);       // u[m].0 u[m].1 u[4+m].0 u[4+m].1
@@ -412,10 +429,10 @@ RBD_AVX512F_TARGET bool elu_f32_x86(float alpha, std::uint32_t n, float* x) noex
   for (; i + kUnroll * kLanes <= n; i += kUnroll * kLanes) {
     __m512 v[kUnroll];
     for (std::uint32_t u = 0; u < kUnroll; ++u) {
-      v[u] = _mm512_loadu_ps(x + i + u * kLanes);
+      v[u] = _mm512_loadu_ps(x + i + std::size_t{u} * kLanes);
     }
     for (std::uint32_t u = 0; u < kUnroll; ++u) {
-      _mm512_storeu_ps(x + i + u * kLanes, elu_lanes(a, v[u]));
+      _mm512_storeu_ps(x + i + std::size_t{u} * kLanes, elu_lanes(a, v[u]));
     }
   }
   for (; i < n; i += kLanes) {
