@@ -673,7 +673,16 @@ int main(int argc, char** argv) {
 #endif
     const double mac_scalar = static_cast<double>(kMacLength) / (med("mac/int8_scalar") * 1e-9);
     const double mac_vec = static_cast<double>(kMacLength) / (med("mac/int8_runtime_flags") * 1e-9);
-    std::printf("\nMACs per frame and achieved rate (median CPU time)\n");
+    std::printf("\nMACs per frame and achieved rate (median CPU time; -: not measured, filtered out)\n");
+    auto rate_cell = [](double mac_per_s) {
+      char cell[16];
+      if (mac_per_s > 0) {
+        std::snprintf(cell, sizeof cell, "%7.1f", mac_per_s / 1e6);
+      } else {
+        std::snprintf(cell, sizeof cell, "%7s", "-");
+      }
+      return std::string(cell);
+    };
     auto rate = [&](std::uint64_t macs, const std::string& name) {
       const double ns = med(name);
       return ns > 0 ? static_cast<double>(macs) / (ns * 1e-9) : 0.0;  // 0: not measured (filtered out)
@@ -682,9 +691,9 @@ int main(int argc, char** argv) {
       const rbd::Model& m = c->rt->model;
       const double enc_rate = rate(m.encoder.macs, "runtime/" + c->label + "/encode");
       const double dec_rate = rate(m.decoder.macs, "runtime/" + c->label + "/decode");
-      std::printf("%-11s encoder %8llu MACs %7.1f MMAC/s   decoder %8llu MACs %7.1f MMAC/s", c->label.c_str(),
-                  static_cast<unsigned long long>(m.encoder.macs), enc_rate / 1e6,
-                  static_cast<unsigned long long>(m.decoder.macs), dec_rate / 1e6);
+      std::printf("%-11s encoder %8llu MACs %s MMAC/s   decoder %8llu MACs %s MMAC/s", c->label.c_str(),
+                  static_cast<unsigned long long>(m.encoder.macs), rate_cell(enc_rate).c_str(),
+                  static_cast<unsigned long long>(m.decoder.macs), rate_cell(dec_rate).c_str());
       nlohmann::json e;
       e["encoder_macs"] = m.encoder.macs;
       e["decoder_macs"] = m.decoder.macs;
@@ -692,7 +701,7 @@ int main(int argc, char** argv) {
       e["decoder_mac_per_s"] = dec_rate;
       e["model_bytes"] = c->rt->bytes;
       e["arena_bytes"] = rbd::required_arena_bytes(m);
-      if (m.number_type == rbd::NumberType::kInt8) {
+      if (m.number_type == rbd::NumberType::kInt8 && enc_rate > 0 && mac_scalar > 0) {
         std::printf("   encoder at %.0f %% of the scalar int8 rate", 100.0 * enc_rate / mac_scalar);
         e["encoder_fraction_of_scalar_int8"] = enc_rate / mac_scalar;
         e["encoder_fraction_of_runtime_flags_int8"] = enc_rate / mac_vec;
@@ -706,14 +715,14 @@ int main(int argc, char** argv) {
     {
       const double torch_enc_rate = rate(cases[1]->rt->model.encoder.macs, "libtorch/f32/encode");
       const double torch_dec_rate = rate(cases[1]->rt->model.decoder.macs, "libtorch/f32/decode");
-      std::printf("libtorch    encoder %7.1f MMAC/s   decoder %7.1f MMAC/s (the same MAC counts)\n",
-                  torch_enc_rate / 1e6, torch_dec_rate / 1e6);
+      std::printf("libtorch    encoder %s MMAC/s   decoder %s MMAC/s (the same MAC counts)\n",
+                  rate_cell(torch_enc_rate).c_str(), rate_cell(torch_dec_rate).c_str());
       j["libtorch"]["encoder_mac_per_s"] = torch_enc_rate;
       j["libtorch"]["decoder_mac_per_s"] = torch_dec_rate;
       j["libtorch"]["peak_rss_kb"] = field(torch_out, "vmhwm_kb");
     }
-    std::printf("int8 dot product, %u elements: scalar %.0f MMAC/s, runtime flags %.0f MMAC/s\n", kMacLength,
-                mac_scalar / 1e6, mac_vec / 1e6);
+    std::printf("int8 dot product, %u elements: scalar %s MMAC/s, runtime flags %s MMAC/s\n", kMacLength,
+                rate_cell(mac_scalar).c_str(), rate_cell(mac_vec).c_str());
     j["int8_mac_per_s"]["scalar"] = mac_scalar;
     j["int8_mac_per_s"]["runtime_flags"] = mac_vec;
     std::printf("\nPeak resident memory (VmHWM), each path in a process of its own:\n");
@@ -729,10 +738,16 @@ int main(int argc, char** argv) {
     const double full_ratio = med("libtorch/f32/full") / med("runtime/int8/full");
     const double enc_ratio_real = med_real("libtorch/f32/encode") / med_real("runtime/int8/encode");
     const double full_ratio_real = med_real("libtorch/f32/full") / med_real("runtime/int8/full");
-    std::printf("\nTargets (LibTorch time / runtime int8 time, CPU; real in brackets):\n"
-                "  int8 encode >= 5x:  %.2fx [%.2fx] (%s)\n  full path  >= 10x: %.2fx [%.2fx] (%s)\n",
-                enc_ratio, enc_ratio_real, enc_ratio >= 5 ? "holds" : "does not hold", full_ratio, full_ratio_real,
-                full_ratio >= 10 ? "holds" : "does not hold");
+    const bool targets_measured = med("libtorch/f32/encode") > 0 && med("runtime/int8/encode") > 0 &&
+                                  med("libtorch/f32/full") > 0 && med("runtime/int8/full") > 0;
+    if (targets_measured) {
+      std::printf("\nTargets (LibTorch time / runtime int8 time, CPU; real in brackets):\n"
+                  "  int8 encode >= 5x:  %.2fx [%.2fx] (%s)\n  full path  >= 10x: %.2fx [%.2fx] (%s)\n",
+                  enc_ratio, enc_ratio_real, enc_ratio >= 5 ? "holds" : "does not hold", full_ratio,
+                  full_ratio_real, full_ratio >= 10 ? "holds" : "does not hold");
+    } else {
+      std::printf("\nTargets (LibTorch against the runtime's int8): not measured, the filter left their rows out\n");
+    }
     j["targets"]["encode_int8_vs_libtorch"] = enc_ratio;
     j["targets"]["full_int8_vs_libtorch"] = full_ratio;
     j["targets"]["encode_int8_vs_libtorch_real"] = enc_ratio_real;

@@ -141,6 +141,17 @@ target_link_libraries(kernels_test PRIVATE rbd::schema)
 rbd_unit_test(kernels_x86_test)
 target_include_directories(kernels_x86_test PRIVATE ${CMAKE_SOURCE_DIR}/runtime/src)
 target_link_libraries(kernels_x86_test PRIVATE rbd::schema)
+rbd_unit_test(kernels_neon_test)
+target_include_directories(kernels_neon_test PRIVATE ${CMAKE_SOURCE_DIR}/runtime/src)
+target_link_libraries(kernels_neon_test PRIVATE rbd::schema)
+# The driver behind docs/arm-kernels.md's instruction counts (not a test):
+# built for aarch64 so that it keeps compiling; the doc has its command.
+if(CMAKE_SYSTEM_PROCESSOR STREQUAL "aarch64")
+  add_executable(arm_kernel_counts ${PROJECT_SOURCE_DIR}/bench/arm_kernel_counts.cpp)
+  target_include_directories(arm_kernel_counts PRIVATE ${PROJECT_SOURCE_DIR}/runtime/src)
+  target_link_libraries(arm_kernel_counts PRIVATE rbd::runtime rbd::schema)
+  target_compile_options(arm_kernel_counts PRIVATE ${RBD_HOST_FLOAT_OPTIONS})
+endif()
 
 # Host-side code (exceptions allowed; not flight code).
 if(RBD_BUILD_HOST_TOOLS)

@@ -142,6 +142,13 @@ bool dense_i8_avx2(std::uint32_t n_in, std::uint32_t n_out, const std::int8_t* i
                    const std::int8_t* w, const std::int32_t* b, const std::int32_t* multiplier,
                    const std::uint8_t* shift, std::int32_t zp_out, std::int8_t* out) noexcept;
 bool lookup_i8_avx2(std::uint32_t n, const std::int8_t* table, std::int8_t* x) noexcept;
+// x86-64 with AVX2 (x86_avx2.cpp; the AVX2 and AVX-512 int8 convolutions
+// call it): the padded input of an int8 convolution as 32-bit words, word
+// (c4, y, x) holding the bytes u = v + 128 of channels 4 c4 .. 4 c4 + 3 at
+// padded pixel (y, x); zp_in + 128 (real 0) in the border, 0 for the
+// channels past in_channels. ceil(C / 4) (H + 2 P) (W + 2 P) words.
+void build_input_quads(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in,
+                       std::uint32_t* quads) noexcept;
 // x86-64 float32 with AVX-512F (x86_f32.cpp).
 bool conv2d_f32_x86(const Conv2dGeometry& g, const float* in, const float* w, const float* b, float* out) noexcept;
 bool dense_f32_x86(std::uint32_t n_in, std::uint32_t n_out, const float* in, const float* w, const float* b,

@@ -67,7 +67,8 @@ namespace {
 
 constexpr std::uint32_t kLanes = 8;              // int32 lanes of one vector
 constexpr std::uint32_t kGroup = 4;              // output channels per pass over the pairs
-constexpr std::uint32_t kTileVectors = 2;        // vectors per channel held in registers (8 of the 16)
+constexpr std::uint32_t kTileVectors = 2;        // vectors per channel held in registers (8 of the 16;
+                                                 // 3 measured slower: the compiler spills)
 constexpr std::uint32_t kMaxPairWords = 8192 + 64;  // the pairs of one layer and their slack: 33 KiB
 constexpr std::uint32_t kGroupWords = 240;       // accumulators per output channel: 4 x 960 bytes
 constexpr std::uint32_t kMaxWeightPairs = 576;   // pairs per output channel (c2 x K x K): 4 x 2.3 KiB
@@ -352,33 +353,6 @@ struct Layer {
   Requantisation rq;
 };
 
-// Groups of four output channels with their weight pairs (step 2).
-RBD_AVX2_TARGET void conv_pairs(const Layer& L, std::int8_t* out) noexcept {
-  const std::uint32_t KK = L.g.kernel * L.g.kernel;
-  alignas(32) std::uint32_t weight_pairs[kGroup][kMaxWeightPairs + 16u];
-  alignas(32) std::int16_t wide[2u * kMaxWeightPairs + 16u];
-  const std::size_t weights_per_channel = static_cast<std::size_t>(L.g.in_channels) * KK;
-  const Tiles tiles{&accumulate_tile<kTileVectors>, &accumulate_tile<1>};
-  for (std::uint32_t o = 0; o < L.g.out_channels; o += kGroup) {
-    GroupJob job{};
-    job.o = o;
-    job.group = L.g.out_channels - o < kGroup ? L.g.out_channels - o : kGroup;
-    for (std::uint32_t j = 0; j < kGroup; ++j) {
-      if (j < job.group) {
-        pack_weights(L.g, L.pd.groups, L.w + (o + j) * weights_per_channel, wide, weight_pairs[j]);
-        job.bias[j] = L.b[o + j];
-      } else {
-        for (std::uint32_t t = 0; t < L.pd.groups * KK; ++t) {
-          weight_pairs[j][t] = 0u;
-        }
-        job.bias[j] = 0;
-      }
-      job.wp[j] = weight_pairs[j];
-    }
-    conv_group(L.g, L.pd, L.words, L.offsets, job, tiles, L.rq, out);
-  }
-}
-
 // ---- AVX-VNNI: quads of bytes, four products per 32-bit lane ----
 //
 // vpdpbusd (VEX-encoded, AVX-VNNI) adds to each int32 lane the four products
@@ -418,39 +392,6 @@ RBD_AVX2_TARGET void quad_row(const std::int8_t* const rows[4], std::uint32_t va
       word |= static_cast<std::uint32_t>(static_cast<std::uint8_t>(rows[j][x]) ^ 0x80u) << (8u * j);
     }
     dst[x] = word;
-  }
-}
-
-// The padded input as channel quads of u (zp_in + 128 in the border).
-RBD_AVX2_TARGET void build_quads(const Conv2dGeometry& g, const Padded& pd, const std::int8_t* in,
-                                 std::int32_t zp_in, std::uint32_t* quads) noexcept {
-  const std::uint32_t P = g.padding;
-  const std::size_t plane = static_cast<std::size_t>(g.in_height) * g.in_width;
-  const auto pad_byte = static_cast<std::uint32_t>(static_cast<std::uint8_t>(zp_in + 128));
-  for (std::uint32_t c4 = 0; c4 < pd.groups; ++c4) {
-    const std::uint32_t valid = g.in_channels - 4u * c4 < 4u ? g.in_channels - 4u * c4 : 4u;
-    std::uint32_t pad_word = 0;
-    for (std::uint32_t j = 0; j < valid; ++j) {
-      pad_word |= pad_byte << (8u * j);
-    }
-    for (std::uint32_t yp = 0; yp < pd.height; ++yp) {
-      std::uint32_t* row = quads + (static_cast<std::size_t>(c4) * pd.height + yp) * pd.width;
-      if (yp < P || yp - P >= g.in_height) {
-        for (std::uint32_t xp = 0; xp < pd.width; ++xp) {
-          row[xp] = pad_word;
-        }
-        continue;
-      }
-      for (std::uint32_t xp = 0; xp < P; ++xp) {
-        row[xp] = pad_word;
-        row[P + g.in_width + xp] = pad_word;
-      }
-      const std::int8_t* rows[4];
-      for (std::uint32_t j = 0; j < 4u; ++j) {
-        rows[j] = in + (4u * c4 + (j < valid ? j : 0u)) * plane + static_cast<std::size_t>(yp - P) * g.in_width;
-      }
-      quad_row(rows, valid, g.in_width, row + P);
-    }
   }
 }
 
@@ -522,34 +463,75 @@ RBD_AVXVNNI_TARGET void accumulate_quads(const std::uint32_t* src, const std::ui
   }
 }
 
-// Groups of four output channels with their weight quads and brackets.
-RBD_AVX2_TARGET void conv_quads(const Layer& L, std::int8_t* out) noexcept {
+// Groups of four output channels (step 2): their weights as pairs and their
+// biases, or as quads and their brackets; then conv_group.
+RBD_AVX2_TARGET void conv_groups(const Layer& L, bool quads, std::int8_t* out) noexcept {
   const std::uint32_t KK = L.g.kernel * L.g.kernel;
-  alignas(32) std::uint32_t weight_quads[kGroup][kMaxWeightPairs + 16u];
-  alignas(32) std::int8_t bytes[4u * kMaxWeightPairs + 32u];
+  alignas(32) std::uint32_t packed[kGroup][kMaxWeightPairs + 16u];
+  alignas(32) std::int16_t wide[2u * kMaxWeightPairs + 16u];  // the pairs' scratch
+  alignas(32) std::int8_t bytes[4u * kMaxWeightPairs + 32u];  // the quads'
   const std::size_t weights_per_channel = static_cast<std::size_t>(L.g.in_channels) * KK;
-  const Tiles tiles{&accumulate_quads<kTileVectors>, &accumulate_quads<1>};
+  const Tiles tiles = quads ? Tiles{&accumulate_quads<kTileVectors>, &accumulate_quads<1>}
+                            : Tiles{&accumulate_tile<kTileVectors>, &accumulate_tile<1>};
   for (std::uint32_t o = 0; o < L.g.out_channels; o += kGroup) {
     GroupJob job{};
     job.o = o;
     job.group = L.g.out_channels - o < kGroup ? L.g.out_channels - o : kGroup;
     for (std::uint32_t j = 0; j < kGroup; ++j) {
-      if (j < job.group) {
-        job.bias[j] = pack_quads(L.g, L.pd.groups, L.w + (o + j) * weights_per_channel, L.b[o + j], L.zp_in,
-                                 bytes, weight_quads[j]);
-      } else {
+      if (j >= job.group) {
         for (std::uint32_t t = 0; t < L.pd.groups * KK; ++t) {
-          weight_quads[j][t] = 0u;
+          packed[j][t] = 0u;
         }
         job.bias[j] = 0;
+      } else if (quads) {
+        job.bias[j] = pack_quads(L.g, L.pd.groups, L.w + (o + j) * weights_per_channel, L.b[o + j], L.zp_in,
+                                 bytes, packed[j]);
+      } else {
+        pack_weights(L.g, L.pd.groups, L.w + (o + j) * weights_per_channel, wide, packed[j]);
+        job.bias[j] = L.b[o + j];
       }
-      job.wp[j] = weight_quads[j];
+      job.wp[j] = packed[j];
     }
     conv_group(L.g, L.pd, L.words, L.offsets, job, tiles, L.rq, out);
   }
 }
 
 }  // namespace
+
+// The padded input as channel quads of u (zp_in + 128 in the border), for
+// this file's kernel and the AVX-512 one (reference.h).
+RBD_AVX2_TARGET void build_input_quads(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in,
+                                       std::uint32_t* quads) noexcept {
+  const std::uint32_t P = g.padding;
+  const Padded pd{g.in_height + 2u * P, g.in_width + 2u * P, (g.in_channels + 3u) / 4u};
+  const std::size_t plane = static_cast<std::size_t>(g.in_height) * g.in_width;
+  const auto pad_byte = static_cast<std::uint32_t>(static_cast<std::uint8_t>(zp_in + 128));
+  for (std::uint32_t c4 = 0; c4 < pd.groups; ++c4) {
+    const std::uint32_t valid = g.in_channels - 4u * c4 < 4u ? g.in_channels - 4u * c4 : 4u;
+    std::uint32_t pad_word = 0;
+    for (std::uint32_t j = 0; j < valid; ++j) {
+      pad_word |= pad_byte << (8u * j);
+    }
+    for (std::uint32_t yp = 0; yp < pd.height; ++yp) {
+      std::uint32_t* row = quads + (static_cast<std::size_t>(c4) * pd.height + yp) * pd.width;
+      if (yp < P || yp - P >= g.in_height) {
+        for (std::uint32_t xp = 0; xp < pd.width; ++xp) {
+          row[xp] = pad_word;
+        }
+        continue;
+      }
+      for (std::uint32_t xp = 0; xp < P; ++xp) {
+        row[xp] = pad_word;
+        row[P + g.in_width + xp] = pad_word;
+      }
+      const std::int8_t* rows[4];
+      for (std::uint32_t j = 0; j < 4u; ++j) {
+        rows[j] = in + (4u * c4 + (j < valid ? j : 0u)) * plane + static_cast<std::size_t>(yp - P) * g.in_width;
+      }
+      quad_row(rows, valid, g.in_width, row + P);
+    }
+  }
+}
 
 RBD_AVX2_TARGET bool conv2d_i8_avx2(const Conv2dGeometry& g, const std::int8_t* in, std::int32_t zp_in,
                                     const std::int8_t* w, const std::int32_t* b, const std::int32_t* multiplier,
@@ -573,7 +555,7 @@ RBD_AVX2_TARGET bool conv2d_i8_avx2(const Conv2dGeometry& g, const std::int8_t* 
   }
   alignas(32) std::uint32_t words[kMaxPairWords];
   if (quads) {
-    build_quads(g, pd, in, zp_in, words);
+    build_input_quads(g, in, zp_in, words);
   } else {
     build_pairs(g, pd, in, zp_in, words);
   }
@@ -589,11 +571,7 @@ RBD_AVX2_TARGET bool conv2d_i8_avx2(const Conv2dGeometry& g, const std::int8_t* 
     }
   }
   const Layer layer{g, pd, words, offsets, w, b, zp_in, Requantisation{multiplier, shift, zp_out}};
-  if (quads) {
-    conv_quads(layer, out);
-  } else {
-    conv_pairs(layer, out);
-  }
+  conv_groups(layer, quads, out);
   return true;
 }
 

@@ -78,64 +78,6 @@ __mmask64 first_bytes(std::uint32_t n) noexcept {  // the first min(n, 64) bytes
   return n >= 64u ? ~__mmask64{0} : (__mmask64{1} << n) - 1u;
 }
 
-// One row of quads from four channel rows (rows[j] for j < valid; the
-// other bytes 0), sixteen pixels at a time. Masked loads never touch memory
-// past the rows, masked stores never write past dst[width - 1].
-RBD_AVX512_TARGET void interleave_row(const std::int8_t* const rows[4], std::uint32_t valid, std::uint32_t width,
-                                      std::uint32_t* dst) noexcept {
-  const __m128i sign = _mm_set1_epi8(static_cast<char>(0x80));
-  for (std::uint32_t x = 0; x < width; x += 16u) {
-    const std::uint32_t n = width - x < 16u ? width - x : 16u;
-    const auto m = static_cast<__mmask16>(first_bytes(n));
-    __m128i r[4];
-    for (std::uint32_t j = 0; j < 4u; ++j) {
-      r[j] = j < valid ? _mm_xor_si128(_mm_maskz_loadu_epi8(m, rows[j] + x), sign) : _mm_setzero_si128();
-    }
-    const __m128i lo01 = _mm_unpacklo_epi8(r[0], r[1]);
-    const __m128i hi01 = _mm_unpackhi_epi8(r[0], r[1]);
-    const __m128i lo23 = _mm_unpacklo_epi8(r[2], r[3]);
-    const __m128i hi23 = _mm_unpackhi_epi8(r[2], r[3]);
-    __m512i quads = _mm512_castsi128_si512(_mm_unpacklo_epi16(lo01, lo23));  // pixels 0 .. 3
-    quads = _mm512_inserti32x4(quads, _mm_unpackhi_epi16(lo01, lo23), 1);     // 4 .. 7
-    quads = _mm512_inserti32x4(quads, _mm_unpacklo_epi16(hi01, hi23), 2);     // 8 .. 11
-    quads = _mm512_inserti32x4(quads, _mm_unpackhi_epi16(hi01, hi23), 3);     // 12 .. 15
-    _mm512_mask_storeu_epi32(dst + x, m, quads);
-  }
-}
-
-// The input as channel quads with its padding border (step 1 above).
-RBD_AVX512_TARGET void build_quads(const Conv2dGeometry& g, const Padded& pd, const std::int8_t* in,
-                                   std::int32_t zp_in, std::uint32_t* quads) noexcept {
-  const std::uint32_t P = g.padding;
-  const std::size_t plane = static_cast<std::size_t>(g.in_height) * g.in_width;
-  const auto pad_byte = static_cast<std::uint32_t>(static_cast<std::uint8_t>(zp_in + 128));
-  for (std::uint32_t c4 = 0; c4 < pd.c4; ++c4) {
-    const std::uint32_t valid = g.in_channels - 4u * c4 < 4u ? g.in_channels - 4u * c4 : 4u;
-    std::uint32_t pad_word = 0;
-    for (std::uint32_t j = 0; j < valid; ++j) {
-      pad_word |= pad_byte << (8u * j);
-    }
-    for (std::uint32_t yp = 0; yp < pd.height; ++yp) {
-      std::uint32_t* q_row = quads + (static_cast<std::size_t>(c4) * pd.height + yp) * pd.width;
-      if (yp < P || yp - P >= g.in_height) {
-        for (std::uint32_t xp = 0; xp < pd.width; ++xp) {
-          q_row[xp] = pad_word;
-        }
-        continue;
-      }
-      for (std::uint32_t xp = 0; xp < P; ++xp) {
-        q_row[xp] = pad_word;
-        q_row[P + g.in_width + xp] = pad_word;
-      }
-      const std::int8_t* rows[4];
-      for (std::uint32_t j = 0; j < 4u; ++j) {
-        rows[j] = in + (4u * c4 + (j < valid ? j : 0u)) * plane + static_cast<std::size_t>(yp - P) * g.in_width;
-      }
-      interleave_row(rows, valid, g.in_width, q_row + P);
-    }
-  }
-}
-
 // The sum of the sixteen int32 lanes (exact: callers' sums fit int32).
 RBD_AVX512_TARGET std::int64_t sum_lanes(__m512i v) noexcept {
   alignas(64) std::int32_t lanes[16];
@@ -330,7 +272,7 @@ RBD_AVX512_TARGET bool conv2d_i8_avx512(const Conv2dGeometry& g, const std::int8
     return false;
   }
   alignas(32) std::uint32_t quads[kMaxQuadWords];
-  build_quads(g, pd, in, zp_in, quads);
+  build_input_quads(g, in, zp_in, quads);  // x86_avx2.cpp
   for (std::size_t i = quad_words - kLanes; i < quad_words; ++i) {
     quads[i] = 0;
   }
