@@ -365,8 +365,25 @@ struct Layer {
 // NOLINTNEXTLINE(cppcoreguidelines-macro-usage): an attribute, not a constant
 #define RBD_AVXVNNI_TARGET __attribute__((target("avx2,avxvnni")))
 
+// Quads of pixels x .. x + 7 (eight bytes of each row; rows past valid: 0).
+RBD_AVX2_TARGET inline void quads8(const std::int8_t* const rows[4], std::uint32_t valid, std::uint32_t x,
+                                   std::uint32_t* dst) noexcept {
+  const __m128i sign = _mm_set1_epi8(static_cast<char>(0x80));
+  __m128i r[4];
+  for (std::uint32_t j = 0; j < 4u; ++j) {
+    r[j] = j < valid ? _mm_xor_si128(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(rows[j] + x)), sign)
+                     : _mm_setzero_si128();
+  }
+  const __m128i lo01 = _mm_unpacklo_epi8(r[0], r[1]);
+  const __m128i lo23 = _mm_unpacklo_epi8(r[2], r[3]);
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(dst + x), _mm_unpacklo_epi16(lo01, lo23));
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(dst + x + 4u), _mm_unpackhi_epi16(lo01, lo23));
+}
+
 // dst[x] = the bytes u of rows[0..3] at x (rows[j] for j < valid, 0 past
-// them), sixteen pixels at a time.
+// them) for x < n: sixteen pixels at a time, the rest by a last step of
+// eight that ends at n (it rewrites some of the same words with the same
+// values; no byte past a row is read), and rows under 8 pixels one by one.
 RBD_AVX2_TARGET void quad_row(const std::int8_t* const rows[4], std::uint32_t valid, std::uint32_t n,
                               std::uint32_t* dst) noexcept {
   const __m128i sign = _mm_set1_epi8(static_cast<char>(0x80));
@@ -385,6 +402,15 @@ RBD_AVX2_TARGET void quad_row(const std::int8_t* const rows[4], std::uint32_t va
     _mm_storeu_si128(reinterpret_cast<__m128i*>(dst + x + 4u), _mm_unpackhi_epi16(lo01, lo23));
     _mm_storeu_si128(reinterpret_cast<__m128i*>(dst + x + 8u), _mm_unpacklo_epi16(hi01, hi23));
     _mm_storeu_si128(reinterpret_cast<__m128i*>(dst + x + 12u), _mm_unpackhi_epi16(hi01, hi23));
+  }
+  if (n >= 8u) {
+    for (; x + 8u <= n; x += 8u) {
+      quads8(rows, valid, x, dst);
+    }
+    if (x < n) {
+      quads8(rows, valid, n - 8u, dst);
+    }
+    return;
   }
   for (; x < n; ++x) {
     std::uint32_t word = 0;
