@@ -750,6 +750,22 @@ inline void f32_add_products_kept(float32x4_t (&acc)[kGroup][V], std::uint32_t v
   acc[3][v] = vbslq_f32(inside, vaddq_f32(acc[3][v], vmulq_laneq_f32(s, wv, 3)), acc[3][v]);
 }
 
+// The K taps (ky, 0 .. K - 1) of one input row for the tile's V vectors,
+// whose lanes all read inside the row: row + kx + 4 v, in the order of kx.
+template <std::uint32_t V>
+inline __attribute__((always_inline)) void f32_row_taps(float32x4_t (&acc)[kGroup][V], const float* row,
+                                                        const F32Weights& wj, std::size_t k0,
+                                                        std::uint32_t K) noexcept {
+  for (std::uint32_t kx = 0; kx < K; ++kx) {
+    const float32x4_t wv = tap_weights(wj, k0 + kx);
+#pragma GCC unroll 4
+    for (std::uint32_t v = 0; v < V; ++v) {
+      const float32x4_t s = vld1q_f32(row + kx + std::size_t{4} * v);
+      f32_add_products<V>(acc, v, s, wv);
+    }
+  }
+}
+
 template <std::uint32_t V>
 void f32_init(const F32Conv& a, const F32Tile& t, float32x4_t (&acc)[kGroup][V]) noexcept {
   for (std::uint32_t j = 0; j < kGroup; ++j) {
@@ -794,14 +810,7 @@ void f32_tile_inside(const F32Conv& a, const F32Tile& t, float* res) noexcept {
                          (static_cast<std::size_t>(c) * g.in_height + static_cast<std::size_t>(iy)) * g.in_width +
                          (t.x0 - g.padding);
       const std::size_t k0 = (static_cast<std::size_t>(c) * K + ky) * K;
-      for (std::uint32_t kx = 0; kx < K; ++kx) {
-        const float32x4_t wv = tap_weights(wj, k0 + kx);
-#pragma GCC unroll 4
-        for (std::uint32_t v = 0; v < V; ++v) {
-          const float32x4_t s = vld1q_f32(row + kx + std::size_t{4} * v);
-          f32_add_products<V>(acc, v, s, wv);
-        }
-      }
+      f32_row_taps<V>(acc, row, wj, k0, K);
     }
   }
   f32_keep<V>(acc, res);
@@ -1017,14 +1026,7 @@ void f32_flat_tile(const F32Conv& a, const F32Tile& t, float* res) noexcept {
     for (std::uint32_t ky = 0; ky < K; ++ky) {
       const float* row = a.in + c * plane + static_cast<std::size_t>(ky) * g.in_width + t.x0;
       const std::size_t k0 = (static_cast<std::size_t>(c) * K + ky) * K;
-      for (std::uint32_t kx = 0; kx < K; ++kx) {
-        const float32x4_t wv = tap_weights(wj, k0 + kx);
-#pragma GCC unroll 4
-        for (std::uint32_t v = 0; v < V; ++v) {
-          const float32x4_t s = vld1q_f32(row + kx + std::size_t{4} * v);
-          f32_add_products<V>(acc, v, s, wv);
-        }
-      }
+      f32_row_taps<V>(acc, row, wj, k0, K);
     }
   }
   f32_keep<V>(acc, res);

@@ -42,22 +42,14 @@
 #include "rbd/network.h"
 #include "reference.h"
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#include <immintrin.h>
-#endif
+#include "x86_intrinsics.h"
 
 namespace rbd {
 namespace kernels {
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#if RBD_X86_INTRINSICS
 
-// Intrinsics take and return vector types through their documented casts;
-// the pointer casts to vector types are their interface for loads and stores.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wold-style-cast"
-#pragma GCC diagnostic ignored "-Wcast-align"
-#pragma GCC diagnostic ignored "-Wsign-conversion"
-#pragma GCC diagnostic ignored "-Wconversion"
+RBD_X86_INTRINSICS_BEGIN  // x86_intrinsics.h says why
 // NOLINTBEGIN(cppcoreguidelines-pro-type-reinterpret-cast)
 
 // NOLINTNEXTLINE(cppcoreguidelines-macro-usage): an attribute, not a constant
@@ -248,6 +240,37 @@ struct GroupJob {
   std::int32_t bias[kGroup];
 };
 
+// The parts of a tile's accumulation that the pairs' (AVX2) and the quads'
+// (AVX-VNNI) versions share; inlined into both (AVX-VNNI code may inline
+// AVX2 code, not the other way round, so the two tap loops stay apart).
+template <std::uint32_t V>
+RBD_AVX2_TARGET inline __attribute__((always_inline)) void tile_start(const GroupJob& job,
+                                                                     __m256i (&a)[kGroup][V]) noexcept {
+  for (std::uint32_t j = 0; j < kGroup; ++j) {
+    for (std::uint32_t v = 0; v < V; ++v) {
+      a[j][v] = _mm256_set1_epi32(job.bias[j]);
+    }
+  }
+}
+
+template <std::uint32_t V>
+RBD_AVX2_TARGET inline __attribute__((always_inline)) void tile_load(const std::uint32_t* s,
+                                                                    __m256i (&u)[V]) noexcept {
+  for (std::uint32_t v = 0; v < V; ++v) {
+    u[v] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + std::size_t{kLanes} * v));
+  }
+}
+
+template <std::uint32_t V>
+RBD_AVX2_TARGET inline __attribute__((always_inline)) void tile_store(const __m256i (&a)[kGroup][V],
+                                                                     std::int32_t* const acc[kGroup]) noexcept {
+  for (std::uint32_t j = 0; j < kGroup; ++j) {
+    for (std::uint32_t v = 0; v < V; ++v) {
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(acc[j] + std::size_t{kLanes} * v), a[j][v]);
+    }
+  }
+}
+
 // V vectors of accumulators for each of the four output channels, held in
 // registers over all c2 x K x K taps, then stored to acc. offsets[t] is tap
 // t's word offset in the pairs. Not inlined: conv_group calls it (and the
@@ -257,17 +280,11 @@ RBD_AVX2_TARGET void accumulate_tile(const std::uint32_t* src, const std::uint32
                                             std::uint32_t taps, const GroupJob& job,
                                             std::int32_t* const acc[kGroup]) noexcept {
   __m256i a[kGroup][V];
-  for (std::uint32_t j = 0; j < kGroup; ++j) {
-    for (std::uint32_t v = 0; v < V; ++v) {
-      a[j][v] = _mm256_set1_epi32(job.bias[j]);
-    }
-  }
+  tile_start<V>(job, a);
   for (std::uint32_t t = 0; t < taps; ++t) {
     const std::uint32_t* s = src + offsets[t];
     __m256i u[V];
-    for (std::uint32_t v = 0; v < V; ++v) {
-      u[v] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + std::size_t{kLanes} * v));
-    }
+    tile_load<V>(s, u);
     for (std::uint32_t j = 0; j < kGroup; ++j) {
       const __m256i wv = _mm256_set1_epi32(static_cast<int>(job.wp[j][t]));
       for (std::uint32_t v = 0; v < V; ++v) {
@@ -275,11 +292,7 @@ RBD_AVX2_TARGET void accumulate_tile(const std::uint32_t* src, const std::uint32
       }
     }
   }
-  for (std::uint32_t j = 0; j < kGroup; ++j) {
-    for (std::uint32_t v = 0; v < V; ++v) {
-      _mm256_storeu_si256(reinterpret_cast<__m256i*>(acc[j] + std::size_t{kLanes} * v), a[j][v]);
-    }
-  }
+  tile_store<V>(a, acc);
 }
 
 // A tile's accumulation: the pairs' multiply (AVX2) or the quads' (AVX-VNNI),
@@ -464,17 +477,11 @@ template <std::uint32_t V>
 RBD_AVXVNNI_TARGET void accumulate_quads(const std::uint32_t* src, const std::uint32_t* offsets, std::uint32_t taps,
                                          const GroupJob& job, std::int32_t* const acc[kGroup]) noexcept {
   __m256i a[kGroup][V];
-  for (std::uint32_t j = 0; j < kGroup; ++j) {
-    for (std::uint32_t v = 0; v < V; ++v) {
-      a[j][v] = _mm256_set1_epi32(job.bias[j]);
-    }
-  }
+  tile_start<V>(job, a);
   for (std::uint32_t t = 0; t < taps; ++t) {
     const std::uint32_t* s = src + offsets[t];
     __m256i u[V];
-    for (std::uint32_t v = 0; v < V; ++v) {
-      u[v] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + std::size_t{kLanes} * v));
-    }
+    tile_load<V>(s, u);
     for (std::uint32_t j = 0; j < kGroup; ++j) {
       const __m256i wv = _mm256_set1_epi32(static_cast<int>(job.wp[j][t]));
       for (std::uint32_t v = 0; v < V; ++v) {
@@ -482,11 +489,7 @@ RBD_AVXVNNI_TARGET void accumulate_quads(const std::uint32_t* src, const std::ui
       }
     }
   }
-  for (std::uint32_t j = 0; j < kGroup; ++j) {
-    for (std::uint32_t v = 0; v < V; ++v) {
-      _mm256_storeu_si256(reinterpret_cast<__m256i*>(acc[j] + std::size_t{kLanes} * v), a[j][v]);
-    }
-  }
+  tile_store<V>(a, acc);
 }
 
 // Groups of four output channels (step 2): their weights as pairs and their
@@ -661,7 +664,7 @@ RBD_AVX2_TARGET bool lookup_i8_avx2(std::uint32_t n, const std::int8_t* table, s
 }
 
 // NOLINTEND(cppcoreguidelines-pro-type-reinterpret-cast)
-#pragma GCC diagnostic pop
+RBD_X86_INTRINSICS_END
 
 #else
 

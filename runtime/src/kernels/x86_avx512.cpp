@@ -38,23 +38,14 @@
 #include "reference.h"
 #include "rbd/network.h"
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#include <immintrin.h>
-#endif
+#include "x86_intrinsics.h"
 
 namespace rbd {
 namespace kernels {
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#if RBD_X86_INTRINSICS
 
-// Host-optimised code: the intrinsics take and return vector types and their
-// documented casts, which the flight warnings would flag. The pointer casts
-// to vector types are the intrinsics' interface for loads and stores.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wold-style-cast"
-#pragma GCC diagnostic ignored "-Wcast-align"
-#pragma GCC diagnostic ignored "-Wsign-conversion"
-#pragma GCC diagnostic ignored "-Wconversion"
+RBD_X86_INTRINSICS_BEGIN  // x86_intrinsics.h says why
 // NOLINTBEGIN(cppcoreguidelines-pro-type-reinterpret-cast)
 
 // NOLINTNEXTLINE(cppcoreguidelines-macro-usage): an attribute, not a constant
@@ -358,7 +349,7 @@ RBD_AVX512_TARGET bool lookup_i8_avx512(std::uint32_t n, const std::int8_t* tabl
   return true;
 }
 
-#pragma GCC diagnostic pop
+RBD_X86_INTRINSICS_END
 
 // NOLINTEND(cppcoreguidelines-pro-type-reinterpret-cast)
 #else  // not x86-64: the portable kernels only

@@ -2,9 +2,10 @@
 // x86_avx2.cpp, x86_f32.cpp), found once with CPUID and XGETBV.
 #include "reference.h"
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include "x86_intrinsics.h"
+
+#if RBD_X86_INTRINSICS
 #include <cpuid.h>
-#include <immintrin.h>
 
 #include <atomic>
 #endif
@@ -12,7 +13,7 @@
 namespace rbd {
 namespace kernels {
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#if RBD_X86_INTRINSICS
 namespace {
 
 constexpr bool bit(unsigned value, unsigned index) noexcept { return ((value >> index) & 1u) != 0u; }

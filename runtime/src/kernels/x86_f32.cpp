@@ -35,21 +35,14 @@
 #include "rbd/network.h"
 #include "reference.h"
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#include <immintrin.h>
-#endif
+#include "x86_intrinsics.h"
 
 namespace rbd {
 namespace kernels {
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#if RBD_X86_INTRINSICS
 
-// Intrinsics take and return vector types through their documented casts.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wold-style-cast"
-#pragma GCC diagnostic ignored "-Wcast-align"
-#pragma GCC diagnostic ignored "-Wsign-conversion"
-#pragma GCC diagnostic ignored "-Wconversion"
+RBD_X86_INTRINSICS_BEGIN  // x86_intrinsics.h says why
 #if !defined(__clang__)
 // GCC 12's conversion intrinsics start from _mm512_undefined_ps(), which it
 // then reports as (maybe) uninitialised.
@@ -442,7 +435,7 @@ RBD_AVX512F_TARGET bool elu_f32_x86(float alpha, std::uint32_t n, float* x) noex
   return true;
 }
 
-#pragma GCC diagnostic pop
+RBD_X86_INTRINSICS_END
 
 #else
 
