@@ -223,6 +223,8 @@ if(RBD_WITH_TORCH)
   add_test(NAME requantize_cli
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/requantize_cli.sh ${CMAKE_BINARY_DIR}/bin ${CMAKE_BINARY_DIR}/tests)
   set_tests_properties(requantize_cli PROPERTIES LABELS unit)
+  add_test(NAME import_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/import_cli.sh ${CMAKE_BINARY_DIR}/bin)
+  set_tests_properties(import_cli PROPERTIES LABELS unit)
 endif()
 
 # The documented runtime example compiles with the flight flags and runs.

@@ -129,6 +129,16 @@ void portable_shuffle(std::vector<std::int64_t>& items, std::uint64_t seed) {
   }
 }
 
+nlohmann::json dataset_record(const DatasetMeta& m) {
+  return {{"body", m.body},
+          {"n", m.n},
+          {"steps", m.steps},
+          {"dt", m.dt},
+          {"image", {m.height, m.width, 3}},
+          {"J", {{m.J[0], m.J[1], m.J[2]}, {m.J[3], m.J[4], m.J[5]}, {m.J[6], m.J[7], m.J[8]}}},
+          {"seed", m.raw.value("seed", nlohmann::json())}};
+}
+
 Split make_split(std::int64_t n, std::uint64_t seed) {
   if (n < 3) {
     throw std::runtime_error("split: need at least 3 trajectories (train, validation, test), got " +

@@ -59,6 +59,11 @@ class Dataset {
 // Reads and checks <dir>/meta.json alone.
 DatasetMeta read_dataset_meta(const std::string& dir);
 
+// The dataset as a run's config.json records it ("dataset": body, n, steps,
+// dt, image, the true J and the seed). The true J is there for the
+// evaluation's figures only (docs/training.md).
+nlohmann::json dataset_record(const DatasetMeta& m);
+
 struct Split {
   std::uint64_t seed = 0;
   std::vector<std::int64_t> train, val, test;  // trajectory indices, ascending

@@ -385,18 +385,10 @@ std::string effective_diagnostic(const TrainOptions& o) {
 
 json make_config_json(const TrainOptions& o, const Dataset& data, const json& loss_weights, const std::string& preset,
                       const std::array<double, 9>& init_inertia) {
-  const DatasetMeta& m = data.meta();
   return {{"format", "rbd-run"},
           {"version", 1},
           {"data", fs::absolute(o.data_dir).lexically_normal().string()},
-          {"dataset",
-           {{"body", m.body},
-            {"n", m.n},
-            {"steps", m.steps},
-            {"dt", m.dt},
-            {"image", {m.height, m.width, 3}},
-            {"J", {{m.J[0], m.J[1], m.J[2]}, {m.J[3], m.J[4], m.J[5]}, {m.J[6], m.J[7], m.J[8]}}},
-            {"seed", m.raw.value("seed", json())}}},
+          {"dataset", dataset_record(data.meta())},
           {"model", o.model},
           {"seq_len", o.seq_len},
           {"batch", o.batch},
@@ -739,6 +731,10 @@ TrainSummary run_training(const TrainOptions& o) {
   Split split;
   if (o.resume) {
     const RunConfig old = read_run_config(run);
+    if (old.json.contains("imported_from")) {
+      throw std::runtime_error("--resume " + run + ": a run imported from a model file (rbd-import) has no optimiser state "
+                               "to resume; train from it into a new run with --init-from " + run);
+    }
     std::string diffs;
     for (const char* key : kFixedKeys) {
       if (fixed_value(old.json, key) != fixed_value(config, key)) {
