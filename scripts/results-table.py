@@ -9,28 +9,39 @@ the learned principal moments, and the count of bodies where ours beats both
 baselines on test. Missing files show as "n/a".
 
 Usage: scripts/results-table.py [--root DIR]
+
+With --table1: Table 1 with the learned models (docs/RESULTS.md), from the
+files under docs/results/table1/ that `./rbd reproduce --table1` collects
+(--collect-table1 RUNS/table1/BODY --out DIR is that collection step).
 """
 import argparse
 import os
 
 from result_files import BODIES, TITLES, cell, load, mse
+import table1_results
 
-# The paper's Table 1, test column, x1e3 (ours, LSTM, Neural ODE).
-PAPER_TEST = {
-    "prism": (2.71, 3.47, 4.00),
-    "cube": (3.97, 21.64, 9.43),
-    "prism-nonuniform": (6.61, 4.52, 4.75),
-    "cube-nonuniform": (4.85, 7.51, 7.94),
-    "calipso": (0.87, 0.65, 0.71),
-    "cloudsat": (0.65, 0.93, 0.66),
-}
+from table1_results import PAPER_TEST
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--root", default=".", help="repository root (default: .)")
+    ap.add_argument("--table1", action="store_true",
+                    help="Table 1 with the learned models, from docs/results/table1/ (./rbd reproduce --table1)")
+    ap.add_argument("--collect-table1", metavar="BODY_RUNS",
+                    help="collect runs/table1/BODY's figures into --out (./rbd reproduce --table1 does this)")
+    ap.add_argument("--out", help="with --collect-table1: the folder to write, e.g. docs/results/table1/prism")
     a = ap.parse_args()
     r = lambda *p: os.path.join(a.root, *p)
+    if a.collect_table1:
+        if not a.out:
+            ap.error("--collect-table1 needs --out")
+        written = table1_results.collect(a.collect_table1, a.out)
+        print("results-table: %d runs' figures in %s (%s)" % (len(written), a.out, ", ".join(written)))
+        return
+    if a.table1:
+        table1_results.table1(r("docs", "results", "table1"))
+        return
 
     print("| body | ours, LibTorch, train | ours, LibTorch, test | ours, runtime int8, train | "
           "ours, runtime int8, test | LSTM, train | LSTM, test | Neural ODE, train | Neural ODE, test | "

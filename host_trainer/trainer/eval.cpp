@@ -98,9 +98,14 @@ EvalReport run_evaluation(const EvalOptions& o) {
   const std::string data_dir = o.data_dir.empty() ? config.data_dir : o.data_dir;
   const Dataset data(data_dir);
   const json& run_ds = config.json.at("dataset");
-  if (run_ds.at("n").get<std::int64_t>() != data.meta().n || run_ds.at("steps").get<std::int64_t>() != data.meta().steps ||
-      run_ds.at("dt").get<double>() != data.meta().dt) {
-    throw std::runtime_error(data_dir + ": not the dataset the run was trained on (n, steps or dt differ)");
+  if (run_ds.at("dt").get<double>() != data.meta().dt || run_ds.value("body", std::string()) != data.meta().body) {
+    throw std::runtime_error(data_dir + ": another body or dt than the run's dataset");
+  }
+  const bool same_dataset =
+      run_ds.at("n").get<std::int64_t>() == data.meta().n && run_ds.at("steps").get<std::int64_t>() == data.meta().steps;
+  if (!same_dataset && o.split != "all") {
+    throw std::runtime_error(data_dir + ": not the dataset the run was trained on (n or steps differ): the run's split "
+                             "does not apply to it; score all of its trajectories with --split all");
   }
   const std::int64_t N = o.observed;  // frames seen; t = N .. N+H-1 scored
   const std::int64_t n_frames = o.horizon + N;
@@ -109,10 +114,14 @@ EvalReport run_evaluation(const EvalOptions& o) {
                              " need " + std::to_string(n_frames) +
                              " frames per trajectory, the dataset has " + std::to_string(data.frames()));
   }
-  std::ifstream split_in(o.run_dir + "/split.json");
-  if (!split_in) throw std::runtime_error(o.run_dir + "/split.json: missing");
-  const Split split = split_from_json(json::parse(split_in));
-  const std::vector<std::int64_t>& trajectories = split_part(split, o.split);
+  std::vector<std::int64_t> trajectories;
+  if (o.split == "all") {  // every trajectory: for a dataset no training used
+    for (std::int64_t k = 0; k < data.trajectories(); ++k) trajectories.push_back(k);
+  } else {
+    std::ifstream split_in(o.run_dir + "/split.json");
+    if (!split_in) throw std::runtime_error(o.run_dir + "/split.json: missing");
+    trajectories = split_part(split_from_json(json::parse(split_in)), o.split);
+  }
   if (trajectories.empty()) throw std::runtime_error("split '" + o.split + "' is empty");
 
   const std::string checkpoint = o.run_dir + "/checkpoint_" + o.checkpoint + ".pt";

@@ -14,7 +14,7 @@ namespace rbd::trainer {
 
 struct EvalOptions {
   std::string run_dir;
-  std::string split = "test";        // train | val | test
+  std::string split = "test";        // train | val | test (split.json) | all (every trajectory of the data)
   std::int64_t horizon = 30;         // predicted frames scored: t = observed .. observed + horizon - 1
   // Frames seen per trajectory: 2, the paper's two-frame estimate, or N >= 3,
   // the state seen over frames 0 .. N-1 (SequenceModel::predict_observed;

@@ -18,7 +18,10 @@ int main(int argc, char** argv) {
       "learned J's normalised principal moments against the true ones, and the latent attitude error\n"
       "(these two and the autoencoder error are not defined for hgn runs)."};
   app.add_option("--run", o.run_dir, "run directory written by rbd-train")->required();
-  app.add_option("--split", o.split, "train | val | test")->check(CLI::IsMember({"train", "val", "test"}))->capture_default_str();
+  app.add_option("--split", o.split,
+                 "train | val | test (the run's split.json) | all (every trajectory of --data: a dataset of the same body "
+                 "and dt that no training used, e.g. longer trajectories)")
+      ->check(CLI::IsMember({"train", "val", "test", "all"}))->capture_default_str();
   app.add_option("--horizon", o.horizon, "predicted frames scored")->capture_default_str();
   app.add_option("--observe", o.observed,
                  "frames seen per trajectory: 2 (the paper's two-frame estimate) or N >= 3, the state seen over\n"

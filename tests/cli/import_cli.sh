@@ -34,6 +34,19 @@ assert a["principal_moments"]["learned"] == b["principal_moments"]["learned"] or
 assert c["imported_from"]["bytes"] > 0 and c["diagnostic"] == "" and c["import_check"]["max_R_difference"] < 1e-4, c
 P
 
+# rbd-eval on a dataset no training used (other n and steps): --split all
+# scores every trajectory; a split of the run's, or another body, is refused.
+"$BIN/rbd-datagen" --body prism --n 3 --steps 16 --seed 9 --out "$work/fresh" >/dev/null 2>&1 || fail "datagen fresh"
+"$BIN/rbd-datagen" --body cube --n 3 --steps 16 --seed 9 --out "$work/cube" >/dev/null 2>&1 || fail "datagen cube"
+"$BIN/rbd-eval" --run "$work/imported" --data "$work/fresh" --split all --horizon 10 --threads 1 --json "$work/all.json" \
+  >/dev/null 2>&1 || fail "eval --split all on fresh data"
+python3 -c 'import json,sys; r=json.load(open(sys.argv[1])); assert r["trajectories"] == 3 and r["horizon"] == 10, r' \
+  "$work/all.json" || fail "eval --split all: not every trajectory of the fresh data"
+out=$("$BIN/rbd-eval" --run "$work/imported" --data "$work/fresh" --split test --horizon 10 --threads 1 2>&1); rc=$?
+[ $rc -ne 0 ] && echo "$out" | grep -q -- "--split all" || fail "eval --split test on other data: rc=$rc: $out"
+out=$("$BIN/rbd-eval" --run "$work/imported" --data "$work/cube" --split all --horizon 10 --threads 1 2>&1); rc=$?
+[ $rc -ne 0 ] && echo "$out" | grep -q "another body" || fail "eval on another body's data: rc=$rc: $out"
+
 out=$("$BIN/rbd-import" --model "$work/m.f32.rbdm" --data "$work/data" --out "$work/imported" 2>&1); rc=$?
 [ $rc -eq 1 ] && echo "$out" | grep -q "holds a run already" || fail "second import into a run: rc=$rc: $out"
 out=$("$BIN/rbd-import" --model "$work/m.int8.rbdm" --data "$work/data" --out "$work/x" 2>&1); rc=$?

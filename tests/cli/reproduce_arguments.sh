@@ -22,16 +22,25 @@ expect_refusal "--relabel-rounds needs a value" --body prism --relabel-rounds
 expect_refusal "--body must be one of" --body nope --relabel-rounds 2
 expect_refusal "unknown argument '--relabel-round'" --body prism --relabel-round 2
 expect_refusal "--lr-inertia must be a learning rate >= 0 (got '-1')" --body prism --lr-inertia -1
+expect_refusal "--seed must be a whole number (got 'one')" --body prism --seed one
+expect_refusal "--baseline-minutes must be a number of minutes > 0 (got '0')" --body prism --baseline-minutes 0
+expect_refusal "--baseline-seeds must be seeds separated by commas" --body prism --table1 --baseline-seeds 0,,1
 
 "$rbd" reproduce --help | grep -q -- "--relabel-rounds N" || fail "reproduce --help does not list --relabel-rounds"
+"$rbd" reproduce --help | grep -q -- "--table1" || fail "reproduce --help does not list --table1"
 
 # The naming and the defaults, from the script's own definitions.
 eval "$(sed -n -e '/^relabel_round_suffix()/p' -e '/^relabel_round_name()/p' -e '/^relabel_rounds_default()/p' \
   -e '/^shipped_lr_inertia()/p' -e '/^baseline_lr()/p' "$rbd")"
 declare -F relabel_round_name >/dev/null || fail "no relabel_round_name in $rbd"
+RECIPE_SUFFIX=""
 [ "$(relabel_round_name prism 1)" = prism-relabel ] || fail "round 1 of prism is not prism-relabel"
 [ "$(relabel_round_name cube-nonuniform 3)" = cube-nonuniform-relabel3 ] ||
   fail "round 3 of cube-nonuniform is not cube-nonuniform-relabel3"
+# A seed other than 0 (--seed 1) appends -s1 to every run and file name.
+RECIPE_SUFFIX="-s1"
+[ "$(relabel_round_name prism 2)" = prism-relabel2-s1 ] || fail "round 2 of seed 1 is not prism-relabel2-s1"
+RECIPE_SUFFIX=""
 for b in cube prism cube-nonuniform prism-nonuniform calipso cloudsat; do
   [[ "$(relabel_rounds_default "$b")" =~ ^[0-9]$ ]] || fail "relabel_rounds_default $b is not a number of rounds"
 done
