@@ -27,13 +27,7 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-std::string read_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path + ": cannot read");
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using rbd::host::read_file;
 
 struct Check {
   std::int64_t frames = 0;
@@ -154,14 +148,8 @@ int main(int argc, char** argv) {
     if (std::fabs(spec.dt - data.meta().dt) > 1e-6 * data.meta().dt) {
       throw std::runtime_error(data_dir + ": its dt differs from the model's (" + std::to_string(spec.dt) + " s)");
     }
-    const std::string hash = rbd::exporter::dataset_fnv1a(data_dir);
-    if (!spec.dataset_hash.empty() && hash != spec.dataset_hash) {
-      std::fprintf(stderr, "rbd-import: warning: %s (%s) is not the dataset the model records (%s, %s)\n",
-                   data_dir.c_str(), hash.c_str(), spec.dataset.c_str(), spec.dataset_hash.c_str());
-    }
-    const rbd::trainer::Split split = split_file.empty()
-                                          ? rbd::trainer::make_split(data.trajectories(), 0)
-                                          : rbd::trainer::split_from_json(json::parse(read_file(split_file)));
+    rbd::exporter::warn_unless_recorded_dataset("rbd-import", data_dir, spec);
+    const rbd::trainer::Split split = rbd::exporter::split_or_default(data, split_file);
     const std::int64_t width = rbd::exporter::trainer_encoder_width(spec);
     auto model = rbd::trainer::make_model(rbd::trainer::ModelKind::kSo3, data.meta().dt, spec.substeps, width);
     rbd::exporter::load_spec_into(spec, *model);

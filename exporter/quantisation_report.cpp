@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <fstream>
 
+#include "atomic_output.h"
 #include "attitude_noise.h"
 #include "bias_correction.h"
 #include "progress.h"
@@ -13,6 +14,20 @@
 #include "rbd/so3.h"
 
 namespace rbd::exporter {
+
+std::string warn_unless_recorded_dataset(const char* tool, const std::string& data_dir, const ModelSpec& spec) {
+  const std::string hash = dataset_fnv1a(data_dir);
+  if (!spec.dataset_hash.empty() && hash != spec.dataset_hash) {
+    std::fprintf(stderr, "%s: warning: %s (%s) is not the dataset the model records (%s, %s)\n", tool, data_dir.c_str(),
+                 hash.c_str(), spec.dataset.c_str(), spec.dataset_hash.c_str());
+  }
+  return hash;
+}
+
+trainer::Split split_or_default(const trainer::Dataset& data, const std::string& split_file) {
+  return split_file.empty() ? trainer::make_split(data.trajectories(), 0)
+                            : trainer::split_from_json(nlohmann::json::parse(rbd::host::read_file(split_file)));
+}
 
 std::string dataset_fnv1a(const std::string& dir) {
   std::uint64_t h = 0xcbf29ce484222325ull;

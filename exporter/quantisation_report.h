@@ -20,6 +20,15 @@ namespace rbd::exporter {
 // dataset_hash).
 std::string dataset_fnv1a(const std::string& dir);
 
+// Warns on stderr ("TOOL: warning: ...") where the dataset folder is not the
+// one whose hash the model file's provenance records (an empty record: no
+// warning); returns the folder's hash.
+std::string warn_unless_recorded_dataset(const char* tool, const std::string& data_dir, const ModelSpec& spec);
+
+// The split of split.json at `split_file`, or the trainer's default split of
+// the dataset (seed 0) where it is empty.
+trainer::Split split_or_default(const trainer::Dataset& data, const std::string& split_file);
+
 // n calibration frames (H x W x C uint8 each), spread evenly over the
 // training trajectories and their times: frame i is trajectory
 // train[i mod |train|] at time 7 i mod frames.

@@ -18,15 +18,7 @@
 
 namespace {
 namespace fs = std::filesystem;
-
-std::string read_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path + ": cannot read");
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
+using rbd::host::read_file;
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -88,14 +80,8 @@ int main(int argc, char** argv) {
       }
     }
     const rbd::trainer::Dataset data(data_dir);
-    const std::string hash = rbd::exporter::dataset_fnv1a(data_dir);
-    if (!spec.dataset_hash.empty() && hash != spec.dataset_hash) {
-      std::fprintf(stderr, "rbd-requantize: warning: %s (%s) is not the dataset the model records (%s, %s)\n",
-                   data_dir.c_str(), hash.c_str(), spec.dataset.c_str(), spec.dataset_hash.c_str());
-    }
-    const rbd::trainer::Split split = split_file.empty()
-                                          ? rbd::trainer::make_split(data.trajectories(), 0)
-                                          : rbd::trainer::split_from_json(nlohmann::json::parse(read_file(split_file)));
+    const std::string hash = rbd::exporter::warn_unless_recorded_dataset("rbd-requantize", data_dir, spec);
+    const rbd::trainer::Split split = rbd::exporter::split_or_default(data, split_file);
     spec.notes = "int8, requantised from " + fs::path(model_path).filename().string();
 
     rbd::exporter::CalibrationOptions options;

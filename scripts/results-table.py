@@ -41,6 +41,8 @@ def main():
         return
     if a.table1:
         table1_results.table1(r("docs", "results", "table1"))
+        print()
+        table1_results.long_horizon(r("docs", "results", "table1"))
         return
 
     print("| body | ours, LibTorch, train | ours, LibTorch, test | ours, runtime int8, train | "

@@ -95,6 +95,9 @@ def collect(body_dir, out_dir):
         if ev["test"] is None:
             continue  # not finished
         record = {"run": run, "observed_frames": OBSERVE, "horizon": 30, "libtorch": ev}
+        long = _eval_figures(load(os.path.join(path, "long-o%d-h300.json" % OBSERVE)))
+        if long is not None:
+            record["long_horizon"] = dict(long, data="100 fresh trajectories (seed 4243), 300 predicted frames")
         if run.startswith("so3-"):
             record["model"] = "so3"
             record["runtime_int8"] = {
@@ -198,3 +201,19 @@ def table1(results_dir):
             last = _mean_std([f["attitude_predicted_last_deg"] for f in figs])
             print("| %s | %s | %.2f° | %.2f° | %.2f° | %d |" % (TITLES[b], name, mean[0], last[0],
                                                             figs[0]["encoder_median_deg"], len(figs)))
+
+
+def long_horizon(results_dir):
+    """Prints the long-horizon table: pixels and attitude over 100 and 300 predicted frames."""
+    print("| body | model | pixel MSE x1e3, mean over 100 / at 100 | mean over 300 / at 300 | "
+          "attitude, mean over 100 / at 100 | mean over 300 / at 300 |")
+    print("|---|---|---|---|---|---|")
+    for b in BODIES:
+        for r in _runs(results_dir, b):
+            h = r.get("long_horizon") if r else None
+            if not h or len(h["per_step_pixel_mse_x1e3"]) < 300:
+                continue
+            px, att = h["per_step_pixel_mse_x1e3"], h["per_step_attitude_deg"]
+            print("| %s | %s | %.2f / %.2f | %.2f / %.2f | %.1f° / %.1f° | %.1f° / %.1f° |" % (
+                TITLES[b], r["run"], sum(px[:100]) / 100, px[99], sum(px) / len(px), px[299],
+                sum(att[:100]) / 100, att[99], sum(att) / len(att), att[299]))

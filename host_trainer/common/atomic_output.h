@@ -9,6 +9,9 @@ namespace rbd::host {
 // Writes `bytes` to `path` via `path.tmp-<pid>`, fsync and rename(2).
 void write_file_atomic(const std::string& path, const std::string& bytes);
 
+// The whole file at `path` (binary); throws std::runtime_error "PATH: cannot read".
+std::string read_file(const std::string& path);
+
 // A directory that is filled under a temporary name next to the final one
 // (`<final>.partial-<pid>`) and renamed into place by commit(). If the
 // process dies first, only the `.partial-*` directory is left behind, never
