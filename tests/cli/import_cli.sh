@@ -34,6 +34,23 @@ assert a["principal_moments"]["learned"] == b["principal_moments"]["learned"] or
 assert c["imported_from"]["bytes"] > 0 and c["diagnostic"] == "" and c["import_check"]["max_R_difference"] < 1e-4, c
 P
 
+# No ground truth enters the import: the same frames with other stored
+# states (quat, pi, omega) and another J in meta.json give the same checkpoint,
+# bit for bit.
+"$BIN/rbd-datagen" --body prism --n 12 --steps 12 --seed 3 --out "$work/other" >/dev/null 2>&1 || fail "datagen other"
+cp -r "$work/data" "$work/swapped"
+for f in quat.npy pi.npy omega.npy; do cp "$work/other/$f" "$work/swapped/$f"; done
+python3 - "$work/swapped/meta.json" <<'P' || fail "meta.json"
+import json, sys
+m = json.load(open(sys.argv[1]))
+m["J"] = [[2.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.0, 0.0, 5.0]]
+json.dump(m, open(sys.argv[1], "w"))
+P
+"$BIN/rbd-import" --model "$work/m.f32.rbdm" --data "$work/swapped" --out "$work/imported-swapped" --split-file \
+  "$work/run/split.json" >/dev/null 2>&1 || fail "import on swapped states"
+cmp -s "$work/imported/checkpoint_last.pt" "$work/imported-swapped/checkpoint_last.pt" ||
+  fail "the import's checkpoint depends on the stored states or J"
+
 # rbd-eval on a dataset no training used (other n and steps): --split all
 # scores every trajectory; a split of the run's, or another body, is refused.
 "$BIN/rbd-datagen" --body prism --n 3 --steps 16 --seed 9 --out "$work/fresh" >/dev/null 2>&1 || fail "datagen fresh"
